@@ -1,0 +1,2 @@
+//! The banana pseudostem model (Zhang, Jiang and Wang): scenes, experiments and the `straw` command line.
+#![warn(missing_docs)]

@@ -1,0 +1,1 @@
+//! Shared helpers for the workspace tests (analytic formulas and small scenes).
