@@ -1,0 +1,2 @@
+//! Damping models.
+pub mod restitution;

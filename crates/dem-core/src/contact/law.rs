@@ -1,0 +1,254 @@
+use super::damping::restitution::RestitutionDamping;
+use super::normal::hertz::HertzNormal;
+use super::rolling::constant_torque::ConstantTorqueRolling;
+use super::rolling::epsd2::Epsd2Rolling;
+use super::tangential::mindlin::MindlinTangential;
+use super::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, EffectRegistry, EffectSpec, Stage};
+use crate::error::ConfigError;
+use crate::material::PairProperties;
+use serde::{Deserialize, Serialize};
+
+/// The effects of a contact law by stage, as a scene gives them (`[contact.default]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LawSpec {
+    /// Elastic normal force (required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<EffectSpec>,
+    /// Damping.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<EffectSpec>,
+    /// Cohesion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cohesion: Option<EffectSpec>,
+    /// Tangential force.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangential: Option<EffectSpec>,
+    /// Rolling resistance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling: Option<EffectSpec>,
+    /// Twisting resistance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twisting: Option<EffectSpec>,
+}
+
+impl Default for LawSpec {
+    /// EDEM's default Hertz-Mindlin (no slip): hertz + restitution + mindlin.
+    fn default() -> Self {
+        LawSpec {
+            normal: Some(EffectSpec::new("hertz")),
+            damping: Some(EffectSpec::new("restitution")),
+            cohesion: None,
+            tangential: Some(EffectSpec::new("mindlin")),
+            rolling: None,
+            twisting: None,
+        }
+    }
+}
+
+impl LawSpec {
+    /// The default law plus a rolling model (`constant_torque` or `epsd2`).
+    pub fn with_rolling(model: &str) -> Self {
+        LawSpec { rolling: Some(EffectSpec::new(model)), ..Self::default() }
+    }
+
+    /// The spec of each stage, in pipeline order.
+    pub fn stages(&self) -> [(Stage, Option<&EffectSpec>); 6] {
+        [
+            (Stage::Normal, self.normal.as_ref()),
+            (Stage::Damping, self.damping.as_ref()),
+            (Stage::Cohesion, self.cohesion.as_ref()),
+            (Stage::Tangential, self.tangential.as_ref()),
+            (Stage::Rolling, self.rolling.as_ref()),
+            (Stage::Twisting, self.twisting.as_ref()),
+        ]
+    }
+}
+
+/// Rolling models of the statically dispatched fast path.
+#[derive(Debug)]
+enum FastRolling {
+    None,
+    ConstantTorque(ConstantTorqueRolling),
+    Epsd2(Epsd2Rolling),
+}
+
+/// The common law (hertz + restitution + mindlin + optional rolling) with static
+/// dispatch; it calls exactly the same effect code as the dynamic path.
+#[derive(Debug)]
+struct FastLaw {
+    hertz: HertzNormal,
+    damping: RestitutionDamping,
+    tangential: MindlinTangential,
+    rolling: FastRolling,
+}
+
+#[derive(Debug)]
+struct Slot {
+    effect: Box<dyn ContactEffect>,
+    offset: usize,
+    len: usize,
+}
+
+/// A contact law built for one pair of materials: its effects in stage order and the
+/// layout of their per-contact history in one flat buffer.
+#[derive(Debug)]
+pub struct ContactLaw {
+    slots: Vec<Slot>,
+    fast: Option<FastLaw>,
+    state_len: usize,
+    has_reach: bool,
+}
+
+impl ContactLaw {
+    /// Builds `spec` for `pair`. `field` is the spec's path for errors (e.g.
+    /// `contact.default`). Validation happens here, never in the force loop.
+    pub fn build(spec: &LawSpec, pair: &PairProperties, registry: &EffectRegistry, field: &str) -> Result<Self, ConfigError> {
+        if spec.normal.is_none() {
+            return Err(ConfigError::invalid(
+                format!("{field}.normal"),
+                "missing",
+                format!("a contact law needs a normal effect, one of: {}", registry.keywords(Some(Stage::Normal))),
+            ));
+        }
+        let mut slots = Vec::new();
+        let mut offset = 0;
+        let present: Vec<Stage> = spec.stages().iter().filter(|(_, s)| s.is_some()).map(|(st, _)| *st).collect();
+        for (stage, s) in spec.stages() {
+            let Some(s) = s else { continue };
+            let sf = format!("{field}.{}", stage.keyword());
+            let info = registry.get(&s.model).ok_or_else(|| ConfigError::Unknown {
+                field: format!("{sf}.model"),
+                what: format!("{} effect", stage.keyword()),
+                name: s.model.clone(),
+                known: registry.keywords(Some(stage)),
+            })?;
+            if info.stage != stage {
+                return Err(ConfigError::invalid(
+                    format!("{sf}.model"),
+                    &s.model,
+                    format!(
+                        "`{}` is a {} effect; {} effects are: {}",
+                        s.model,
+                        info.stage.keyword(),
+                        stage.keyword(),
+                        registry.keywords(Some(stage))
+                    ),
+                ));
+            }
+            if let Some(missing) = info.requires.iter().find(|r| !present.contains(r)) {
+                return Err(ConfigError::invalid(
+                    format!("{field}.{}", missing.keyword()),
+                    "missing",
+                    format!("`{}` needs a {} effect in the same law", s.model, missing.keyword()),
+                ));
+            }
+            let effect = info.build(&s.params, pair, &sf)?;
+            let len = effect.state_len();
+            slots.push(Slot { effect, offset, len });
+            offset += len;
+        }
+        let has_reach = slots.iter().any(|s| s.effect.reach(1.0) > 0.0);
+        let fast = Self::fast_path(spec, pair)?;
+        Ok(ContactLaw { slots, fast, state_len: offset, has_reach })
+    }
+
+    /// The fast path applies only when the spec names exactly the core effects.
+    fn fast_path(spec: &LawSpec, pair: &PairProperties) -> Result<Option<FastLaw>, ConfigError> {
+        fn params<E: EffectFactory>(s: &EffectSpec, pair: &PairProperties) -> Result<E, ConfigError> {
+            let p: E::Params = toml::Value::Table(s.params.clone()).try_into().map_err(|e| ConfigError::Parse(e.to_string()))?;
+            E::build(p, pair)
+        }
+        let is = |s: &Option<EffectSpec>, k: &str| s.as_ref().is_some_and(|s| s.model == k);
+        if !(is(&spec.normal, HertzNormal::KEYWORD)
+            && is(&spec.damping, RestitutionDamping::KEYWORD)
+            && is(&spec.tangential, MindlinTangential::KEYWORD)
+            && spec.cohesion.is_none()
+            && spec.twisting.is_none())
+        {
+            return Ok(None);
+        }
+        let rolling = match &spec.rolling {
+            None => FastRolling::None,
+            Some(s) if s.model == ConstantTorqueRolling::KEYWORD => FastRolling::ConstantTorque(params(s, pair)?),
+            Some(s) if s.model == Epsd2Rolling::KEYWORD => FastRolling::Epsd2(params(s, pair)?),
+            Some(_) => return Ok(None),
+        };
+        Ok(Some(FastLaw {
+            hertz: params(spec.normal.as_ref().unwrap(), pair)?,
+            damping: params(spec.damping.as_ref().unwrap(), pair)?,
+            tangential: params(spec.tangential.as_ref().unwrap(), pair)?,
+            rolling,
+        }))
+    }
+
+    /// Turns the static fast path off (used to check that both paths agree).
+    pub fn without_fast_path(mut self) -> Self {
+        self.fast = None;
+        self
+    }
+
+    /// True when the law runs on the statically dispatched fast path.
+    pub fn is_fast(&self) -> bool {
+        self.fast.is_some()
+    }
+
+    /// Number of `f64` history slots per contact.
+    pub fn state_len(&self) -> usize {
+        self.state_len
+    }
+
+    /// How far beyond touching the law acts for effective radius `r_eff` [m].
+    pub fn reach(&self, r_eff: f64) -> f64 {
+        if !self.has_reach {
+            return 0.0;
+        }
+        self.slots.iter().map(|s| s.effect.reach(r_eff)).fold(0.0, f64::max)
+    }
+
+    /// True when some effect acts beyond touching.
+    #[inline]
+    pub fn has_reach(&self) -> bool {
+        self.has_reach
+    }
+
+    /// Runs the pipeline for one contact; `state` is the contact's history
+    /// (`state_len()` slots), reset to zero when the contact is not active.
+    #[inline]
+    pub fn evaluate(&self, k: &ContactKinematics, state: &mut [f64]) -> ContactLoad {
+        let mut load = ContactLoad::default();
+        if let Some(f) = &self.fast {
+            f.hertz.apply(k, &mut [], &mut load);
+            f.damping.apply(k, &mut [], &mut load);
+            f.tangential.apply(k, &mut state[..3], &mut load);
+            match &f.rolling {
+                FastRolling::None => {}
+                FastRolling::ConstantTorque(r) => r.apply(k, &mut [], &mut load),
+                FastRolling::Epsd2(r) => r.apply(k, &mut state[3..6], &mut load),
+            }
+        } else {
+            for s in &self.slots {
+                s.effect.apply(k, &mut state[s.offset..s.offset + s.len], &mut load);
+            }
+        }
+        if !load.active {
+            state.iter_mut().for_each(|x| *x = 0.0);
+        }
+        load
+    }
+
+    /// Rewrites a contact's history for i and j exchanged (see [`ContactEffect::swap_state`]).
+    pub fn swap_state(&self, state: &mut [f64]) {
+        for s in &self.slots {
+            s.effect.swap_state(&mut state[s.offset..s.offset + s.len]);
+        }
+    }
+
+    /// Elastic energy held in the contact, given the load `evaluate` returned [J].
+    pub fn stored_energy(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
+        if !load.active {
+            return 0.0;
+        }
+        self.slots.iter().map(|s| s.effect.stored_energy(k, &state[s.offset..s.offset + s.len], load)).sum()
+    }
+}

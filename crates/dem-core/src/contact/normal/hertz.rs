@@ -1,0 +1,57 @@
+//! Hertz elastic normal force (Hertz 1882; as in EDEM's Hertz-Mindlin and LIGGGHTS `model hertz`).
+
+use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
+use crate::error::ConfigError;
+use crate::material::PairProperties;
+use serde::Deserialize;
+
+/// F_n = 4/3 E* sqrt(R*) overlap^(3/2), acting only while the bodies overlap. The tangent
+/// stiffness S_n = 2 E* sqrt(R* overlap) is passed on for the damping stage.
+#[derive(Clone, Copy, Debug)]
+pub struct HertzNormal {
+    e_eff: f64,
+}
+
+/// `hertz` takes no parameters: E* comes from the materials.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HertzParams {}
+
+impl HertzNormal {
+    /// A Hertz contact with effective modulus `e_eff` [Pa].
+    pub fn new(e_eff: f64) -> Self {
+        HertzNormal { e_eff }
+    }
+}
+
+impl ContactEffect for HertzNormal {
+    #[inline(always)]
+    fn apply(&self, k: &ContactKinematics, _state: &mut [f64], load: &mut ContactLoad) {
+        if k.overlap <= 0.0 {
+            return;
+        }
+        let root = (k.r_eff * k.overlap).sqrt();
+        load.active = true;
+        load.normal_elastic = 4.0 / 3.0 * self.e_eff * root * k.overlap;
+        load.normal_stiffness = 2.0 * self.e_eff * root;
+    }
+
+    /// Work done compressing the contact: integral of F_n = 8/15 E* sqrt(R*) overlap^(5/2).
+    fn stored_energy(&self, k: &ContactKinematics, _state: &[f64], _load: &ContactLoad) -> f64 {
+        if k.overlap <= 0.0 {
+            return 0.0;
+        }
+        8.0 / 15.0 * self.e_eff * k.r_eff.sqrt() * k.overlap.powf(2.5)
+    }
+}
+
+impl EffectFactory for HertzNormal {
+    const KEYWORD: &'static str = "hertz";
+    const STAGE: Stage = Stage::Normal;
+    const PARAMS: &'static [ParamInfo] = &[];
+    const DOC: &'static str = "Hertz elastic normal force 4/3 E* sqrt(R*) overlap^1.5";
+    type Params = HertzParams;
+    fn build(_: HertzParams, pair: &PairProperties) -> Result<Self, ConfigError> {
+        Ok(HertzNormal::new(pair.e_eff))
+    }
+}

@@ -1,0 +1,2 @@
+//! Elastic normal force models.
+pub mod hertz;

@@ -1,0 +1,75 @@
+//! Elastic-plastic spring rolling resistance EPSD2 (Iwashita and Oda 1998 stiffness,
+//! as LIGGGHTS `rolling_friction epsd2`; Wensrich and Katterfeld 2012).
+
+use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
+use crate::error::ConfigError;
+use crate::material::PairProperties;
+use crate::math::Vec3;
+use serde::Deserialize;
+
+/// A rolling spring M += -k_r w dt with k_r = S_t R*^2 (S_t the tangential stiffness of
+/// the tangential stage), capped at mu_r R* |F_n|; no dashpot. The stored torque is
+/// kept in the tangent plane as the contact rotates.
+#[derive(Clone, Copy, Debug)]
+pub struct Epsd2Rolling {
+    rolling_friction: f64,
+}
+
+/// `epsd2` takes no parameters: mu_r comes from the pair table.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Epsd2Params {}
+
+impl ContactEffect for Epsd2Rolling {
+    fn state_len(&self) -> usize {
+        3
+    }
+
+    #[inline(always)]
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        if !load.active {
+            return;
+        }
+        let mut m = Vec3::new(state[0], state[1], state[2]);
+        let old = m.norm_squared();
+        if old > 0.0 {
+            m -= k.normal * k.normal.dot(&m);
+            let new = m.norm_squared();
+            if new > 0.0 {
+                m *= (old / new).sqrt();
+            }
+        }
+        let w = k.omega_rel - k.normal * k.normal.dot(&k.omega_rel);
+        let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
+        m -= w * (kr * k.dt);
+        let cap = self.rolling_friction * k.r_eff * load.friction_load();
+        let m2 = m.norm_squared();
+        if m2 > cap * cap {
+            let trial = if kr > 0.0 { 0.5 * m2 / kr } else { 0.0 };
+            m *= cap / m2.sqrt();
+            load.friction_loss += (trial - if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 }).max(0.0);
+        }
+        state[0] = m.x;
+        state[1] = m.y;
+        state[2] = m.z;
+        load.rolling_torque += m;
+    }
+
+    fn stored_energy(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
+        let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
+        if kr > 0.0 { 0.5 * (state[0] * state[0] + state[1] * state[1] + state[2] * state[2]) / kr } else { 0.0 }
+    }
+}
+
+impl EffectFactory for Epsd2Rolling {
+    const KEYWORD: &'static str = "epsd2";
+    const STAGE: Stage = Stage::Rolling;
+    const PARAMS: &'static [ParamInfo] =
+        &[ParamInfo { name: "rolling_friction", units: "1", min: 0.0, max: 0.5, doc: "coefficient of rolling friction (pair table)" }];
+    const DOC: &'static str = "elastic-plastic rolling spring k_r = S_t R*^2 capped at mu_r R* F_n (LIGGGHTS epsd2)";
+    const REQUIRES: &'static [Stage] = &[Stage::Tangential];
+    type Params = Epsd2Params;
+    fn build(_: Epsd2Params, pair: &PairProperties) -> Result<Self, ConfigError> {
+        Ok(Epsd2Rolling { rolling_friction: pair.rolling_friction })
+    }
+}

@@ -1,0 +1,3 @@
+//! Rolling resistance models (Ai et al. 2011 classification).
+pub mod constant_torque;
+pub mod epsd2;

@@ -1,0 +1,98 @@
+//! Mindlin tangential spring with history and a Coulomb cap (Mindlin 1949, in the
+//! no-slip form of EDEM's Hertz-Mindlin and LIGGGHTS `tangential history`).
+
+use crate::contact::damping::restitution::dashpot_prefactor;
+use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
+use crate::error::ConfigError;
+use crate::material::PairProperties;
+use crate::math::Vec3;
+use serde::Deserialize;
+
+/// F_t = -S_t delta_t - c_t v_t with S_t = 8 G* sqrt(R* overlap), the displacement
+/// delta_t accumulated since the contact formed and kept in the tangent plane (rotated
+/// with the contact, its length preserved). When |F_t| would exceed mu_s F_n the force
+/// is scaled onto the cone and the spring is reset to carry it alone (no dashpot while
+/// sliding), so |F_t| <= mu_s F_n holds at every step. The dashpot uses the same beta
+/// as the normal damping (EDEM).
+#[derive(Clone, Copy, Debug)]
+pub struct MindlinTangential {
+    g_eff: f64,
+    friction: f64,
+    prefactor: f64,
+}
+
+/// Parameters of `mindlin`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MindlinParams {
+    /// Add the tangential dashpot (EDEM default: yes).
+    #[serde(default = "yes")]
+    pub damping: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl ContactEffect for MindlinTangential {
+    fn state_len(&self) -> usize {
+        3
+    }
+
+    #[inline(always)]
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        if !load.active {
+            return;
+        }
+        let mut s = Vec3::new(state[0], state[1], state[2]);
+        // Keep the history in the current tangent plane, preserving its length.
+        let old = s.norm_squared();
+        if old > 0.0 {
+            s -= k.normal * k.normal.dot(&s);
+            let new = s.norm_squared();
+            if new > 0.0 {
+                s *= (old / new).sqrt();
+            }
+        }
+        s += k.v_t * k.dt;
+        let stiffness = 8.0 * self.g_eff * (k.r_eff * k.overlap.max(0.0)).sqrt();
+        load.tangential_stiffness = stiffness;
+        let damping = self.prefactor * (stiffness * k.m_eff).sqrt();
+        let mut f = -s * stiffness - k.v_t * damping;
+        let cap = self.friction * load.friction_load();
+        let f2 = f.norm_squared();
+        if f2 > cap * cap {
+            // Sliding: scale onto the Coulomb cone and let the spring carry it.
+            let trial_energy = 0.5 * stiffness * s.norm_squared();
+            f *= cap / f2.sqrt();
+            s = if stiffness > 0.0 { -f / stiffness } else { Vec3::zeros() };
+            load.friction_loss += (trial_energy - 0.5 * stiffness * s.norm_squared()).max(0.0);
+        } else {
+            load.damping_loss += damping * k.v_t.norm_squared() * k.dt;
+        }
+        state[0] = s.x;
+        state[1] = s.y;
+        state[2] = s.z;
+        load.tangential = f;
+    }
+
+    fn stored_energy(&self, _k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
+        0.5 * load.tangential_stiffness * (state[0] * state[0] + state[1] * state[1] + state[2] * state[2])
+    }
+}
+
+impl EffectFactory for MindlinTangential {
+    const KEYWORD: &'static str = "mindlin";
+    const STAGE: Stage = Stage::Tangential;
+    const PARAMS: &'static [ParamInfo] =
+        &[ParamInfo { name: "static_friction", units: "1", min: 0.0, max: 1.5, doc: "coefficient of static friction (pair table)" }];
+    const DOC: &'static str = "Mindlin tangential spring 8 G* sqrt(R* overlap) with history and Coulomb cap";
+    type Params = MindlinParams;
+    fn build(p: MindlinParams, pair: &PairProperties) -> Result<Self, ConfigError> {
+        Ok(MindlinTangential {
+            g_eff: pair.g_eff,
+            friction: pair.static_friction,
+            prefactor: if p.damping { dashpot_prefactor(pair.restitution) } else { 0.0 },
+        })
+    }
+}

@@ -1,0 +1,2 @@
+//! Tangential force models.
+pub mod mindlin;

@@ -1,0 +1,289 @@
+//! Neighbour search: a linked-cell grid feeding a Verlet (half) pair list with a skin.
+//!
+//! The list holds every pair closer than r_i + r_j + reach + skin and is rebuilt only
+//! when some particle has moved more than half the skin since the last build, so no
+//! contact (or still-attached cohesive contact, via `reach`) can be missed in between.
+//! At each build the particles are put in cell order (ties broken by position), which
+//! keeps memory access local at a million particles and makes the pair order, and so
+//! every floating-point sum, independent of the order the particles were given in.
+
+use crate::domain::Domain;
+use crate::error::ConfigError;
+use crate::math::Vec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Particles per parallel block (fixed, so results do not depend on the thread count).
+pub const BLOCK: usize = 512;
+
+/// Most cells a grid may have; beyond it cells are enlarged.
+const MAX_CELLS: usize = 1 << 26;
+
+/// A linked-cell grid over the domain, with particles sorted by cell.
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    lo: [f64; 3],
+    inv_cell: [f64; 3],
+    dims: [usize; 3],
+    periodic: [bool; 3],
+    /// `start[c]..start[c + 1]` are the (sorted) particles of cell c.
+    start: Vec<u32>,
+}
+
+impl CellGrid {
+    fn cell_of(&self, x: &Vec3) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let f = ((x[a] - self.lo[a]) * self.inv_cell[a]).floor();
+            let n = self.dims[a] as i64;
+            let i = f as i64;
+            c[a] = if self.periodic[a] { i.rem_euclid(n) as usize } else { i.clamp(0, n - 1) as usize };
+        }
+        c
+    }
+
+    #[inline]
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+
+    /// Grid dimensions.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+}
+
+/// The half pair list (i < j in the current dense order) in compressed rows, with its
+/// transpose so that forces can be gathered per particle in a fixed order.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairList {
+    /// Row `i` is `neighbours[offsets[i]..offsets[i + 1]]` (all j > i).
+    pub offsets: Vec<u32>,
+    /// Second particle of each pair.
+    pub neighbours: Vec<u32>,
+    /// Column `j` is `col_pairs[col_offsets[j]..col_offsets[j + 1]]`: the pair indices
+    /// whose second particle is j, ascending.
+    pub col_offsets: Vec<u32>,
+    /// Pair indices by second particle.
+    pub col_pairs: Vec<u32>,
+}
+
+impl PairList {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.neighbours.len()
+    }
+
+    /// True when there are no pairs.
+    pub fn is_empty(&self) -> bool {
+        self.neighbours.is_empty()
+    }
+
+    /// First particle of every pair (expanded from the rows).
+    pub fn firsts(&self) -> Vec<u32> {
+        let mut f = Vec::with_capacity(self.len());
+        for i in 0..self.offsets.len().saturating_sub(1) {
+            f.extend(std::iter::repeat_n(i as u32, (self.offsets[i + 1] - self.offsets[i]) as usize));
+        }
+        f
+    }
+}
+
+/// Verlet-list neighbour search with a skin.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NeighbourSearch {
+    /// Skin added to every pair's cut-off [m].
+    pub skin: f64,
+    /// Largest distance beyond touching at which any effect acts [m].
+    pub reach: f64,
+    /// The current pair list.
+    pub list: PairList,
+    /// Positions at the last build.
+    pub ref_pos: Vec<Vec3>,
+    /// Number of builds so far.
+    pub builds: u64,
+}
+
+impl NeighbourSearch {
+    /// A search with the given skin and reach.
+    pub fn new(skin: f64, reach: f64) -> Self {
+        NeighbourSearch { skin, reach, ..Default::default() }
+    }
+
+    /// True when some particle has moved more than half the skin since the last build
+    /// (or the particle count changed).
+    pub fn needs_rebuild(&self, pos: &[Vec3], domain: &Domain) -> bool {
+        if self.ref_pos.len() != pos.len() {
+            return true;
+        }
+        let limit = 0.25 * self.skin * self.skin;
+        let periodic = domain.any_periodic();
+        pos.par_chunks(BLOCK).zip(self.ref_pos.par_chunks(BLOCK)).any(|(p, r)| {
+            p.iter().zip(r).any(|(a, b)| {
+                let mut d = a - b;
+                if periodic {
+                    domain.minimum_image(&mut d);
+                }
+                d.norm_squared() > limit
+            })
+        })
+    }
+
+    /// Sorts particles into cells: returns the grid and the order (new index k holds
+    /// old index `order[k]`). `r_max` is the largest radius.
+    pub fn plan(&self, domain: &Domain, pos: &[Vec3], r_max: f64) -> Result<(CellGrid, Vec<u32>), ConfigError> {
+        let mut h = 2.0 * r_max + self.reach + self.skin;
+        let mut dims = [1usize; 3];
+        loop {
+            for a in 0..3 {
+                let l = domain.length(a);
+                dims[a] = ((l / h).floor() as usize).max(1);
+                if domain.periodic[a] && dims[a] < 3 {
+                    return Err(ConfigError::invalid(
+                        format!("domain.hi[{a}]"),
+                        domain.hi[a],
+                        format!(
+                            "a periodic axis must be at least 3 cut-offs long ({:e} m); enlarge the domain or switch periodic[{a}] off",
+                            3.0 * h
+                        ),
+                    ));
+                }
+            }
+            if dims.iter().product::<usize>() <= MAX_CELLS {
+                break;
+            }
+            h *= 1.5;
+        }
+        let inv_cell = [0, 1, 2].map(|a| dims[a] as f64 / domain.length(a));
+        let mut grid = CellGrid { lo: domain.lo, inv_cell, dims, periodic: domain.periodic, start: Vec::new() };
+        let ncell = dims.iter().product::<usize>();
+        let cell: Vec<u32> = pos.par_iter().map(|x| grid.flat(grid.cell_of(x)) as u32).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cell {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; pos.len()];
+        for (i, &c) in cell.iter().enumerate() {
+            order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        // Canonical order inside each cell: by position, so input order cannot matter.
+        for c in 0..ncell {
+            let s = &mut order[start[c] as usize..start[c + 1] as usize];
+            if s.len() > 1 {
+                s.sort_unstable_by(|a, b| {
+                    let (pa, pb) = (&pos[*a as usize], &pos[*b as usize]);
+                    pa.x.total_cmp(&pb.x).then(pa.y.total_cmp(&pb.y)).then(pa.z.total_cmp(&pb.z))
+                });
+            }
+        }
+        grid.start = start;
+        Ok((grid, order))
+    }
+
+    /// Builds the pair list for particles already sorted by `grid` (see [`plan`](Self::plan)).
+    /// Pairs of two frozen particles are left out: they never exert force on each other.
+    pub fn build(&mut self, grid: &CellGrid, domain: &Domain, pos: &[Vec3], radius: &[f64], frozen: &[bool]) {
+        let n = pos.len();
+        let extra = self.reach + self.skin;
+        let dims = grid.dims;
+        let periodic = domain.any_periodic();
+        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut lens = Vec::with_capacity(BLOCK);
+                let mut nb = Vec::with_capacity(BLOCK * 8);
+                let mut cells = [0usize; 27];
+                for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                    let before = nb.len();
+                    let ci = grid.cell_of(&pos[i]);
+                    let mut ncells = 0;
+                    for dz in -1i64..=1 {
+                        for dy in -1i64..=1 {
+                            for dx in -1i64..=1 {
+                                let mut c = [0usize; 3];
+                                let mut ok = true;
+                                for (a, d) in [dx, dy, dz].into_iter().enumerate() {
+                                    let v = ci[a] as i64 + d;
+                                    let m = dims[a] as i64;
+                                    if grid.periodic[a] {
+                                        c[a] = v.rem_euclid(m) as usize;
+                                    } else if v < 0 || v >= m {
+                                        ok = false;
+                                    } else {
+                                        c[a] = v as usize;
+                                    }
+                                }
+                                if ok {
+                                    cells[ncells] = grid.flat(c);
+                                    ncells += 1;
+                                }
+                            }
+                        }
+                    }
+                    let cells = &mut cells[..ncells];
+                    cells.sort_unstable();
+                    let mut last = usize::MAX;
+                    for &c in cells.iter() {
+                        if c == last {
+                            continue;
+                        }
+                        last = c;
+                        for j in grid.start[c]..grid.start[c + 1] {
+                            let j = j as usize;
+                            if j <= i || (frozen[i] && frozen[j]) {
+                                continue;
+                            }
+                            let mut d = pos[i] - pos[j];
+                            if periodic {
+                                domain.minimum_image(&mut d);
+                            }
+                            let cut = radius[i] + radius[j] + extra;
+                            if d.norm_squared() < cut * cut {
+                                nb.push(j as u32);
+                            }
+                        }
+                    }
+                    nb[before..].sort_unstable();
+                    lens.push((nb.len() - before) as u32);
+                }
+                (lens, nb)
+            })
+            .collect();
+        let list = &mut self.list;
+        list.offsets.clear();
+        list.offsets.reserve(n + 1);
+        list.offsets.push(0);
+        list.neighbours.clear();
+        for (lens, nb) in &rows {
+            for &l in lens {
+                let last = *list.offsets.last().unwrap();
+                list.offsets.push(last + l);
+            }
+            list.neighbours.extend_from_slice(nb);
+        }
+        // Transpose: pairs by second particle, ascending pair index.
+        list.col_offsets.clear();
+        list.col_offsets.resize(n + 1, 0);
+        for &j in &list.neighbours {
+            list.col_offsets[j as usize + 1] += 1;
+        }
+        for j in 0..n {
+            list.col_offsets[j + 1] += list.col_offsets[j];
+        }
+        let mut fill = list.col_offsets.clone();
+        list.col_pairs.clear();
+        list.col_pairs.resize(list.neighbours.len(), 0);
+        for (k, &j) in list.neighbours.iter().enumerate() {
+            list.col_pairs[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+    }
+}

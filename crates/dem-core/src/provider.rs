@@ -1,0 +1,74 @@
+//! The hook through which other crates add forces to a step: walls (`dem-geometry`),
+//! bonds (`dem-bonds`), or anything else that is not a pair-list contact.
+
+use crate::error::RunError;
+use crate::math::Vec3;
+use crate::output::vtk::Frame;
+use crate::particles::Particles;
+
+/// Where a step stands, for providers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepContext {
+    /// Step number being computed (1 for the first step).
+    pub step: u64,
+    /// Time at the end of the step [s].
+    pub time: f64,
+    /// Time step [s].
+    pub dt: f64,
+}
+
+/// Energy held, lost and put in by a provider, for the energy budget [J].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ProviderEnergy {
+    /// Elastic energy stored now (e.g. in bonds or wall contacts).
+    pub stored: f64,
+    /// Energy dissipated so far.
+    pub dissipated: f64,
+    /// Work done on the particles so far by prescribed motion (moving walls).
+    pub work_in: f64,
+}
+
+/// Something that adds forces and torques to particles every step.
+///
+/// Forces must be added in an order that does not depend on the thread count.
+pub trait ForceProvider: Send + Sync {
+    /// Short name, for messages and output parts.
+    fn name(&self) -> &str;
+
+    /// The particles were reordered: new index `k` holds old index `order[k]`.
+    /// Providers that store particle indices remap them here.
+    fn on_reorder(&mut self, _order: &[u32], _particles: &Particles) {}
+
+    /// A stable time-step limit this provider imposes, with the reason.
+    fn stable_time_step(&self, _particles: &Particles) -> Option<(f64, String)> {
+        None
+    }
+
+    /// Adds forces and torques (indexed like `particles`).
+    fn add_forces(&mut self, ctx: &StepContext, particles: &Particles, force: &mut [Vec3], torque: &mut [Vec3]) -> Result<(), RunError>;
+
+    /// Called once the step is complete (update prescribed motion, record load cells).
+    fn after_step(&mut self, _ctx: &StepContext, _particles: &Particles) -> Result<(), RunError> {
+        Ok(())
+    }
+
+    /// Energy for the budget.
+    fn energy(&self) -> ProviderEnergy {
+        ProviderEnergy::default()
+    }
+
+    /// Output parts for a VTK frame (name, frame).
+    fn frames(&self, _particles: &Particles) -> Vec<(String, Frame)> {
+        Vec::new()
+    }
+
+    /// State to store in a checkpoint.
+    fn checkpoint(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+
+    /// Restores the state written by [`checkpoint`](Self::checkpoint).
+    fn restore(&mut self, _state: &serde_json::Value) -> Result<(), String> {
+        Ok(())
+    }
+}

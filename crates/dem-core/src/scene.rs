@@ -1,0 +1,499 @@
+//! Scenes in TOML: everything a run needs, and nothing else, so that a run is fully
+//! determined by scene + seed.
+//!
+//! ```toml
+//! gravity = [0.0, 0.0, -9.81]
+//! [domain]
+//! lo = [-0.03, -0.03, 0.0]
+//! hi = [0.03, 0.03, 0.1]
+//! periodic = [true, true, false]
+//! [run]
+//! dt = 1e-5          # optional: defaults to safety x the stable limit
+//! duration = 0.05
+//! [[material]]
+//! name = "straw"
+//! youngs_modulus = 8.76e6
+//! poisson = 0.27
+//! density = 1647.0
+//! [[particle_type]]
+//! name = "straw"
+//! material = "straw"
+//! [[interaction]]
+//! materials = ["straw", "straw"]
+//! restitution = 0.437
+//! static_friction = 0.579
+//! rolling_friction = 0.00192
+//! [contact.default]
+//! normal = { model = "hertz" }
+//! damping = { model = "restitution" }
+//! tangential = { model = "mindlin" }
+//! rolling = { model = "epsd2" }
+//! [[particles]]
+//! kind = "random"
+//! type = "straw"
+//! count = 200
+//! radius = [0.9e-3, 1.0e-3]
+//! lo = [-0.03, -0.03, 0.01]
+//! hi = [0.03, 0.03, 0.09]
+//! seed = 1
+//! [output]
+//! dir = "out/pour"
+//! every = 500
+//! ```
+
+use crate::contact::{EffectSpec, LawSpec};
+use crate::domain::Domain;
+use crate::error::{ConfigError, positive};
+use crate::material::{Interaction, Material};
+use crate::math::{Vec3, vec3};
+use crate::particles::{NewParticle, ParticleType};
+use crate::rng::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+/// A complete scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Gravitational acceleration [m/s^2].
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// The simulation box.
+    pub domain: Domain,
+    /// Time stepping and run length.
+    #[serde(default)]
+    pub run: RunSettings,
+    /// Materials.
+    #[serde(rename = "material", default)]
+    pub materials: Vec<Material>,
+    /// Particle types.
+    #[serde(rename = "particle_type", default)]
+    pub particle_types: Vec<ParticleType>,
+    /// Interaction parameters per pair of materials.
+    #[serde(rename = "interaction", default)]
+    pub interactions: Vec<Interaction>,
+    /// Contact laws.
+    #[serde(default)]
+    pub contact: ContactSettings,
+    /// Particle sources.
+    #[serde(default)]
+    pub particles: Vec<ParticleSource>,
+    /// Output.
+    #[serde(default)]
+    pub output: OutputSettings,
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+impl Scene {
+    /// Parses a scene from TOML; errors name the line, the field and the allowed values.
+    pub fn from_toml(text: &str) -> Result<Scene, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
+    }
+
+    /// Writes the scene as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serialises")
+    }
+
+    /// A stable 64-bit hash of the scene (FNV-1a over its TOML form), to cache runs
+    /// and to check that a checkpoint belongs to the scene.
+    pub fn hash(&self) -> u64 {
+        self.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    }
+
+    /// Index of the particle type `name`.
+    pub fn type_index(&self, field: &str, name: &str) -> Result<u16, ConfigError> {
+        self.particle_types.iter().position(|t| t.name == name).map(|i| i as u16).ok_or_else(|| ConfigError::Unknown {
+            field: field.into(),
+            what: "particle type".into(),
+            name: name.into(),
+            known: self.particle_types.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// The law for particle types `a` and `b`: the default with the stages a
+    /// `[[contact.pair]]` override gives replaced (`model = "none"` removes a stage).
+    pub fn law_for(&self, a: &str, b: &str) -> LawSpec {
+        let mut law = self.contact.default.clone();
+        for p in &self.contact.pair {
+            if (p.types[0] == a && p.types[1] == b) || (p.types[0] == b && p.types[1] == a) {
+                for (slot, over) in [
+                    (&mut law.normal, &p.normal),
+                    (&mut law.damping, &p.damping),
+                    (&mut law.cohesion, &p.cohesion),
+                    (&mut law.tangential, &p.tangential),
+                    (&mut law.rolling, &p.rolling),
+                    (&mut law.twisting, &p.twisting),
+                ] {
+                    if let Some(o) = over {
+                        *slot = if o.model == "none" { None } else { Some(o.clone()) };
+                    }
+                }
+            }
+        }
+        for slot in [&mut law.normal, &mut law.damping, &mut law.cohesion, &mut law.tangential, &mut law.rolling, &mut law.twisting] {
+            if slot.as_ref().is_some_and(|s| s.model == "none") {
+                *slot = None;
+            }
+        }
+        law
+    }
+
+    /// Generates the particles of every source, in order (deterministic for a seed).
+    pub fn generate_particles(&self) -> Result<Vec<NewParticle>, ConfigError> {
+        let mut out = Vec::new();
+        for (k, s) in self.particles.iter().enumerate() {
+            s.generate(&format!("particles[{k}]"), self, &mut out)?;
+        }
+        Ok(out)
+    }
+}
+
+/// Time stepping and run length.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// Time step [s]; default: `safety` x the stable limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Fraction of the stable limit (min of Rayleigh and Hertz times) used as the
+    /// largest allowed step.
+    #[serde(default = "default_safety")]
+    pub safety: f64,
+    /// Run length in steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// Run length in simulated seconds (used when `steps` is absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    /// Neighbour-list skin [m]; default 0.2 x the largest radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skin: Option<f64>,
+    /// Largest expected impact speed, for the Hertz time limit [m/s].
+    #[serde(default = "default_max_velocity")]
+    pub max_velocity: f64,
+    /// Run with a step above the stable limit (with a warning).
+    #[serde(default)]
+    pub allow_large_time_step: bool,
+    /// Worker threads (0 = all cores).
+    #[serde(default)]
+    pub threads: usize,
+}
+
+fn default_safety() -> f64 {
+    0.2
+}
+fn default_max_velocity() -> f64 {
+    1.0
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            dt: None,
+            safety: default_safety(),
+            steps: None,
+            duration: None,
+            skin: None,
+            max_velocity: default_max_velocity(),
+            allow_large_time_step: false,
+            threads: 0,
+        }
+    }
+}
+
+/// `[contact]`: the default law and per-type-pair overrides.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSettings {
+    /// The law of every pair without an override.
+    #[serde(default)]
+    pub default: LawSpec,
+    /// Overrides per pair of particle types.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pair: Vec<PairLaw>,
+}
+
+/// `[[contact.pair]]`: stages that differ for one pair of particle types.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairLaw {
+    /// The two particle type names.
+    pub types: [String; 2],
+    /// Normal stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<EffectSpec>,
+    /// Damping stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<EffectSpec>,
+    /// Cohesion stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cohesion: Option<EffectSpec>,
+    /// Tangential stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangential: Option<EffectSpec>,
+    /// Rolling stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling: Option<EffectSpec>,
+    /// Twisting stage override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twisting: Option<EffectSpec>,
+}
+
+/// A radius given as one value or as a `[min, max]` range (sampled uniformly).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RadiusSpec {
+    /// Every particle has this radius [m].
+    Fixed(f64),
+    /// Uniform in [min, max] [m].
+    Range([f64; 2]),
+}
+
+impl RadiusSpec {
+    fn check(&self, field: &str) -> Result<(), ConfigError> {
+        match *self {
+            RadiusSpec::Fixed(r) => positive(field, r).map(|_| ()),
+            RadiusSpec::Range([a, b]) => {
+                positive(&format!("{field}[0]"), a)?;
+                positive(&format!("{field}[1]"), b)?;
+                if b < a {
+                    return Err(ConfigError::invalid(format!("{field}[1]"), b, format!("must be >= {field}[0] = {a}")));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn sample(&self, rng: &mut SplitMix64) -> f64 {
+        match *self {
+            RadiusSpec::Fixed(r) => r,
+            RadiusSpec::Range([a, b]) => rng.range(a, b),
+        }
+    }
+
+    /// The largest radius the spec can produce [m].
+    pub fn max(&self) -> f64 {
+        match *self {
+            RadiusSpec::Fixed(r) => r,
+            RadiusSpec::Range([_, b]) => b,
+        }
+    }
+}
+
+/// Where particles come from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ParticleSource {
+    /// Explicit particles.
+    List {
+        /// Particle type name.
+        #[serde(rename = "type")]
+        kind: String,
+        /// Radius of all of them [m].
+        radius: f64,
+        /// Centres [m].
+        positions: Vec<[f64; 3]>,
+        /// Velocities [m/s] (one per particle, or none for rest).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        velocities: Vec<[f64; 3]>,
+        /// Frozen (fixed) particles.
+        #[serde(default)]
+        frozen: bool,
+    },
+    /// A simple-cubic lattice, optionally jittered (seeded).
+    Lattice {
+        /// Particle type name.
+        #[serde(rename = "type")]
+        kind: String,
+        /// Radius [m].
+        radius: f64,
+        /// Centre of the first particle [m].
+        origin: [f64; 3],
+        /// Lattice spacing [m].
+        spacing: f64,
+        /// Particles per axis.
+        counts: [u32; 3],
+        /// Random displacement amplitude per axis [m].
+        #[serde(default)]
+        jitter: f64,
+        /// Seed of the jitter.
+        #[serde(default)]
+        seed: u64,
+        /// Frozen (fixed) particles.
+        #[serde(default)]
+        frozen: bool,
+        /// Initial velocity [m/s].
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+    /// Non-overlapping random insertion in a box (random sequential addition, seeded).
+    Random {
+        /// Particle type name.
+        #[serde(rename = "type")]
+        kind: String,
+        /// How many particles.
+        count: u32,
+        /// Radius or `[min, max]` range [m].
+        radius: RadiusSpec,
+        /// Lower corner of the insertion box [m].
+        lo: [f64; 3],
+        /// Upper corner of the insertion box [m].
+        hi: [f64; 3],
+        /// Seed.
+        #[serde(default)]
+        seed: u64,
+        /// Initial velocity [m/s].
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+}
+
+impl ParticleSource {
+    fn generate(&self, field: &str, scene: &Scene, out: &mut Vec<NewParticle>) -> Result<(), ConfigError> {
+        let particle = |kind: u16, position: Vec3, radius: f64, velocity: Vec3, frozen: bool| NewParticle {
+            kind,
+            position,
+            radius,
+            velocity,
+            angular_velocity: Vec3::zeros(),
+            frozen,
+        };
+        match self {
+            ParticleSource::List { kind, radius, positions, velocities, frozen } => {
+                let t = scene.type_index(&format!("{field}.type"), kind)?;
+                positive(&format!("{field}.radius"), *radius)?;
+                if !velocities.is_empty() && velocities.len() != positions.len() {
+                    return Err(ConfigError::invalid(
+                        format!("{field}.velocities"),
+                        velocities.len(),
+                        format!("give one velocity per position ({}) or none", positions.len()),
+                    ));
+                }
+                for (k, p) in positions.iter().enumerate() {
+                    let v = velocities.get(k).copied().unwrap_or([0.0; 3]);
+                    out.push(particle(t, vec3(*p), *radius, vec3(v), *frozen));
+                }
+            }
+            ParticleSource::Lattice { kind, radius, origin, spacing, counts, jitter, seed, frozen, velocity } => {
+                let t = scene.type_index(&format!("{field}.type"), kind)?;
+                positive(&format!("{field}.radius"), *radius)?;
+                positive(&format!("{field}.spacing"), *spacing)?;
+                let mut rng = SplitMix64::new(*seed);
+                for iz in 0..counts[2] {
+                    for iy in 0..counts[1] {
+                        for ix in 0..counts[0] {
+                            let mut p = vec3(*origin) + Vec3::new(ix as f64, iy as f64, iz as f64) * *spacing;
+                            if *jitter > 0.0 {
+                                for a in 0..3 {
+                                    p[a] += rng.range(-jitter, *jitter);
+                                }
+                            }
+                            out.push(particle(t, p, *radius, vec3(*velocity), *frozen));
+                        }
+                    }
+                }
+            }
+            ParticleSource::Random { kind, count, radius, lo, hi, seed, velocity } => {
+                let t = scene.type_index(&format!("{field}.type"), kind)?;
+                radius.check(&format!("{field}.radius"))?;
+                let r_max = radius.max();
+                for a in 0..3 {
+                    if hi[a] - lo[a] < 2.0 * r_max {
+                        return Err(ConfigError::invalid(
+                            format!("{field}.hi[{a}]"),
+                            hi[a],
+                            "the insertion box must be wider than a particle",
+                        ));
+                    }
+                }
+                let mut rng = SplitMix64::new(*seed);
+                let start = out.len();
+                let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(*count as usize);
+                // Bucket grid for overlap checks.
+                let h = 2.0 * r_max;
+                let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / h).ceil() as usize).max(1));
+                let mut cells: std::collections::HashMap<[usize; 3], Vec<usize>> = std::collections::HashMap::new();
+                let cell = |p: &Vec3| [0, 1, 2].map(|a| (((p[a] - lo[a]) / h) as usize).min(dims[a] - 1));
+                let mut tries = 0u64;
+                let max_tries = 200 * (*count as u64) + 1000;
+                while placed.len() < *count as usize {
+                    tries += 1;
+                    if tries > max_tries {
+                        return Err(ConfigError::invalid(
+                            format!("{field}.count"),
+                            count,
+                            format!("only {} particles fit without overlap; enlarge the box (lo, hi) or lower count", placed.len()),
+                        ));
+                    }
+                    let r = radius.sample(&mut rng);
+                    let p = Vec3::new(rng.range(lo[0] + r, hi[0] - r), rng.range(lo[1] + r, hi[1] - r), rng.range(lo[2] + r, hi[2] - r));
+                    let c = cell(&p);
+                    let mut free = true;
+                    'search: for dz in -1i64..=1 {
+                        for dy in -1i64..=1 {
+                            for dx in -1i64..=1 {
+                                let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                                if q.iter().any(|&v| v < 0) {
+                                    continue;
+                                }
+                                let q = q.map(|v| v as usize);
+                                if let Some(list) = cells.get(&q) {
+                                    for &o in list {
+                                        let (po, ro) = placed[o];
+                                        if (po - p).norm() < ro + r {
+                                            free = false;
+                                            break 'search;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    if free {
+                        cells.entry(c).or_default().push(placed.len());
+                        placed.push((p, r));
+                    }
+                }
+                for (p, r) in placed {
+                    out.push(particle(t, p, r, vec3(*velocity), false));
+                }
+                debug_assert_eq!(out.len() - start, *count as usize);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Output settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSettings {
+    /// Directory for VTK frames, the `.pvd` index and checkpoints (none: no output).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dir: Option<String>,
+    /// File name prefix.
+    #[serde(default = "default_prefix")]
+    pub prefix: String,
+    /// Write a frame every this many steps (0: first and last only).
+    #[serde(default)]
+    pub every: u64,
+    /// Also write contacts as line cells with normal and tangential force.
+    #[serde(default)]
+    pub contacts: bool,
+    /// Write a checkpoint every this many steps (0: none).
+    #[serde(default)]
+    pub checkpoint_every: u64,
+}
+
+fn default_prefix() -> String {
+    "frame".into()
+}
+
+impl Default for OutputSettings {
+    fn default() -> Self {
+        OutputSettings { dir: None, prefix: default_prefix(), every: 0, contacts: false, checkpoint_every: 0 }
+    }
+}

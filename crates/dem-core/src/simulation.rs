@@ -1,0 +1,977 @@
+//! The simulation: state, one time step, runs with output and checkpoints.
+//!
+//! One step (velocity Verlet, as LIGGGHTS `nve/sphere`): half kick of v and w with the
+//! last forces, drift of x; rebuild the pair list if some particle moved more than half
+//! the skin; contact forces per pair (in parallel, into a per-pair buffer); gather per
+//! particle in a fixed order (so 1 or 2 threads give bit-identical results); forces of
+//! the providers (walls, bonds); second half kick; stability check.
+
+use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
+use crate::domain::Domain;
+use crate::energy::EnergyBudget;
+use crate::error::{ConfigError, RunError};
+use crate::material::MaterialTable;
+use crate::math::{Vec3, vec3};
+use crate::neighbour::{BLOCK, NeighbourSearch};
+use crate::output::pvd::PvdEntry;
+use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
+use crate::output::{FrameSeries, write_atomic};
+use crate::particles::{ParticleId, Particles};
+use crate::provider::{ForceProvider, StepContext};
+use crate::scene::Scene;
+use crate::timestep::{hertz_time, rayleigh_time};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Forces of one pair: on i (j receives -f), and the torques on i and on j.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOut {
+    f: Vec3,
+    ti: Vec3,
+    tj: Vec3,
+}
+
+/// The stable time-step limit and what sets it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TimeStepLimit {
+    /// Smallest Rayleigh time over the particles [s].
+    pub rayleigh: f64,
+    /// Smallest Hertz collision time at `run.max_velocity` [s].
+    pub hertz: f64,
+    /// Limits of force providers (bonds ...) [s], with reasons.
+    pub providers: Vec<(f64, String)>,
+    /// Safety factor applied.
+    pub safety: f64,
+}
+
+impl TimeStepLimit {
+    /// The largest allowed step: safety x the smallest time scale [s].
+    pub fn limit(&self) -> f64 {
+        self.providers.iter().map(|p| p.0).fold(self.rayleigh.min(self.hertz), f64::min) * self.safety
+    }
+
+    /// Which time scale sets the limit.
+    pub fn reason(&self) -> String {
+        let mut best = (self.rayleigh, "Rayleigh time".to_string());
+        if self.hertz < best.0 {
+            best = (self.hertz, "Hertz collision time".into());
+        }
+        for p in &self.providers {
+            if p.0 < best.0 {
+                best = p.clone();
+            }
+        }
+        format!("{} x {} {:e} s", self.safety, best.1, best.0)
+    }
+}
+
+/// A DEM simulation built from a [`Scene`].
+///
+/// ```
+/// use dem_core::{EffectRegistry, Scene, Simulation};
+/// let scene = Scene::from_toml(r#"
+///     [domain]
+///     lo = [-0.01, -0.01, 0.0]
+///     hi = [0.01, 0.01, 0.02]
+///     [[material]]
+///     name = "glass"
+///     youngs_modulus = 4.8e10
+///     poisson = 0.2
+///     density = 2800.0
+///     [[particle_type]]
+///     name = "bead"
+///     material = "glass"
+///     [[interaction]]
+///     materials = ["glass", "glass"]
+///     restitution = 0.5
+///     static_friction = 0.3
+///     [[particles]]
+///     kind = "list"
+///     type = "bead"
+///     radius = 0.001
+///     positions = [[0.0, 0.0, 0.005]]
+/// "#).unwrap();
+/// let mut sim = Simulation::from_scene(&scene, &EffectRegistry::with_core()).unwrap();
+/// let steps = (0.01 / sim.dt()).round() as u64;
+/// sim.run_steps(steps).unwrap();
+/// // Free fall: v = g t.
+/// let v = sim.particles().vel[0].z;
+/// assert!((v + 9.81 * sim.time()).abs() < 1e-9);
+/// ```
+pub struct Simulation {
+    scene: Scene,
+    domain: Domain,
+    gravity: Vec3,
+    dt: f64,
+    time: f64,
+    step: u64,
+    particles: Particles,
+    frozen: Vec<bool>,
+    laws: Vec<ContactLaw>,
+    law_index: Vec<u16>,
+    ntypes: usize,
+    stride: usize,
+    search: NeighbourSearch,
+    state: Vec<f64>,
+    touch: Vec<u8>,
+    pair_out: Vec<PairOut>,
+    damping_loss: f64,
+    friction_loss: f64,
+    limit: TimeStepLimit,
+    providers: Vec<Box<dyn ForceProvider>>,
+    pool: Arc<rayon::ThreadPool>,
+    threads: usize,
+    series: Option<FrameSeries>,
+}
+
+/// What a checkpoint holds: the complete state, so a resumed run continues
+/// bit-identically.
+#[derive(Serialize, Deserialize)]
+struct Checkpoint {
+    format: u32,
+    scene_hash: u64,
+    time: f64,
+    step: u64,
+    dt: f64,
+    particles: Particles,
+    search: NeighbourSearch,
+    state: Vec<f64>,
+    damping_loss: f64,
+    friction_loss: f64,
+    series: Option<(usize, Vec<PvdEntry>)>,
+    providers: Vec<serde_json::Value>,
+}
+
+impl Simulation {
+    /// Builds a simulation: validates the scene, builds the contact laws of every pair
+    /// of particle types, generates the particles, checks the time step, builds the
+    /// pair list and computes the initial forces.
+    pub fn from_scene(scene: &Scene, registry: &EffectRegistry) -> Result<Self, ConfigError> {
+        scene.domain.validate()?;
+        let materials = MaterialTable::new(scene.materials.clone(), scene.interactions.clone())?;
+        if scene.particle_types.is_empty() {
+            return Err(ConfigError::invalid("particle_type", "none", "define at least one [[particle_type]] with a name and a material"));
+        }
+        let mut type_material = Vec::new();
+        for (k, t) in scene.particle_types.iter().enumerate() {
+            type_material.push(materials.index(&format!("particle_type[{k}].material"), &t.material)?);
+        }
+        let new = scene.generate_particles()?;
+        let ntypes = scene.particle_types.len();
+        let present: Vec<bool> = (0..ntypes).map(|t| new.iter().any(|p| p.kind as usize == t)).collect();
+        // One law per unordered pair of types that occur.
+        let mut laws = Vec::new();
+        let mut law_index = vec![u16::MAX; ntypes * ntypes];
+        for a in 0..ntypes {
+            for b in a..ntypes {
+                if !(present[a] && present[b]) {
+                    continue;
+                }
+                let (ta, tb) = (&scene.particle_types[a], &scene.particle_types[b]);
+                let pair = materials.pair(type_material[a], type_material[b], false)?;
+                let spec = scene.law_for(&ta.name, &tb.name);
+                let law = ContactLaw::build(&spec, &pair, registry, &format!("contact (types {} and {})", ta.name, tb.name))?;
+                law_index[a * ntypes + b] = laws.len() as u16;
+                law_index[b * ntypes + a] = laws.len() as u16;
+                laws.push(law);
+            }
+        }
+        let stride = laws.iter().map(|l| l.state_len()).max().unwrap_or(0);
+        let mut particles = Particles::default();
+        for p in &new {
+            particles.push(p, materials.materials()[type_material[p.kind as usize]].density)?;
+        }
+        let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
+        let reach = laws.iter().map(|l| l.reach(r_max)).fold(0.0, f64::max);
+        let skin = match scene.run.skin {
+            Some(s) => crate::error::positive("run.skin", s)?,
+            None => 0.2 * r_max.max(f64::MIN_POSITIVE),
+        };
+        // Time-step limit.
+        let run = &scene.run;
+        crate::error::in_range("run.safety", run.safety, 1e-6, 1.0)?;
+        crate::error::positive("run.max_velocity", run.max_velocity)?;
+        let mut rayleigh = f64::INFINITY;
+        let mut r_min_type = vec![f64::INFINITY; ntypes];
+        for i in 0..particles.len() {
+            let k = particles.kind[i] as usize;
+            let m = &materials.materials()[type_material[k]];
+            rayleigh = rayleigh.min(rayleigh_time(particles.radius[i], m.density, m.shear(), m.poisson));
+            r_min_type[k] = r_min_type[k].min(particles.radius[i]);
+        }
+        let mut hertz = f64::INFINITY;
+        for a in 0..ntypes {
+            for b in a..ntypes {
+                if !(present[a] && present[b]) {
+                    continue;
+                }
+                let (ma, mb) = (&materials.materials()[type_material[a]], &materials.materials()[type_material[b]]);
+                let (ra, rb) = (r_min_type[a], r_min_type[b]);
+                let mass = |m: &crate::Material, r: f64| m.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+                let (xa, xb) = (mass(ma, ra), mass(mb, rb));
+                let pair = materials.pair(type_material[a], type_material[b], false)?;
+                hertz = hertz.min(hertz_time(xa * xb / (xa + xb), ra * rb / (ra + rb), pair.e_eff, run.max_velocity));
+            }
+        }
+        let limit = TimeStepLimit { rayleigh, hertz, providers: Vec::new(), safety: run.safety };
+        let dt = match run.dt {
+            Some(dt) => crate::error::positive("run.dt", dt)?,
+            None if limit.limit().is_finite() => limit.limit(),
+            None => return Err(ConfigError::invalid("run.dt", "missing", "give run.dt: there are no particles to derive it from")),
+        };
+        Self::check_dt(dt, &limit, run.allow_large_time_step)?;
+        let threads = if run.threads == 0 { rayon::current_num_threads() } else { run.threads };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| ConfigError::invalid("run.threads", threads, format!("could not start the thread pool: {e}")))?;
+        for (i, p) in particles.pos.iter().enumerate() {
+            if !scene.domain.contains(p) {
+                return Err(ConfigError::invalid(
+                    format!("particle {} position", particles.id[i]),
+                    format!("{:?}", crate::math::arr3(p)),
+                    "lies outside the domain; enlarge [domain] or move the particle source",
+                ));
+            }
+        }
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            domain: scene.domain,
+            gravity: vec3(scene.gravity),
+            dt,
+            time: 0.0,
+            step: 0,
+            particles,
+            frozen: Vec::new(),
+            laws,
+            law_index,
+            ntypes,
+            stride,
+            search: NeighbourSearch::new(skin, reach),
+            state: Vec::new(),
+            touch: Vec::new(),
+            pair_out: Vec::new(),
+            damping_loss: 0.0,
+            friction_loss: 0.0,
+            limit,
+            providers: Vec::new(),
+            pool: Arc::new(pool),
+            threads,
+            series: None,
+        };
+        let pool = sim.pool.clone();
+        pool.install(|| {
+            sim.rebuild()?;
+            sim.compute_forces(false);
+            Ok::<(), ConfigError>(())
+        })?;
+        Ok(sim)
+    }
+
+    fn check_dt(dt: f64, limit: &TimeStepLimit, allow: bool) -> Result<(), ConfigError> {
+        if dt > limit.limit() {
+            if allow {
+                eprintln!(
+                    "warning: run.dt = {dt:e} s exceeds the stable limit {:e} s ({}); running anyway as allowed",
+                    limit.limit(),
+                    limit.reason()
+                );
+            } else {
+                return Err(ConfigError::UnstableTimeStep { dt, limit: limit.limit(), reason: limit.reason() });
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds a force provider (walls, bonds). Its time-step limit is checked against
+    /// the current step, and the forces are recomputed with it.
+    pub fn add_provider(&mut self, provider: Box<dyn ForceProvider>) -> Result<(), ConfigError> {
+        if let Some(l) = provider.stable_time_step(&self.particles) {
+            self.limit.providers.push(l);
+        }
+        Self::check_dt(self.dt, &self.limit, self.scene.run.allow_large_time_step)?;
+        self.providers.push(provider);
+        let pool = self.pool.clone();
+        pool.install(|| self.compute_forces(false));
+        Ok(())
+    }
+
+    /// The force providers.
+    pub fn providers(&self) -> &[Box<dyn ForceProvider>] {
+        &self.providers
+    }
+
+    /// The force providers, mutable (e.g. to change a wall's motion).
+    pub fn providers_mut(&mut self) -> &mut [Box<dyn ForceProvider>] {
+        &mut self.providers
+    }
+
+    /// The scene the simulation was built from.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The particles (dense order changes at pair-list rebuilds; use ids to follow one).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Time step [s].
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The stable time-step limit and its parts.
+    pub fn time_step_limit(&self) -> &TimeStepLimit {
+        &self.limit
+    }
+
+    /// Simulated time [s].
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps done.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Worker threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// Gravity [m/s^2].
+    pub fn gravity(&self) -> Vec3 {
+        self.gravity
+    }
+
+    /// The neighbour search (pair list, skin, number of builds).
+    pub fn neighbour_search(&self) -> &NeighbourSearch {
+        &self.search
+    }
+
+    /// Dense index of the particle with stable id `id`.
+    pub fn index_of(&self, id: ParticleId) -> Option<usize> {
+        self.particles.id.iter().position(|&x| x == id)
+    }
+
+    /// Sets the velocity of particle `id` (takes effect from the next step).
+    pub fn set_velocity(&mut self, id: ParticleId, v: Vec3) {
+        if let Some(i) = self.index_of(id) {
+            if !self.particles.is_frozen(i) {
+                self.particles.vel[i] = v;
+            }
+        }
+    }
+
+    /// Sets the angular velocity of particle `id`.
+    pub fn set_angular_velocity(&mut self, id: ParticleId, w: Vec3) {
+        if let Some(i) = self.index_of(id) {
+            if !self.particles.is_frozen(i) {
+                self.particles.omega[i] = w;
+            }
+        }
+    }
+
+    /// Sets the position of particle `id` and rebuilds the pair list.
+    pub fn set_position(&mut self, id: ParticleId, x: Vec3) -> Result<(), ConfigError> {
+        if let Some(i) = self.index_of(id) {
+            self.particles.pos[i] = x;
+            let pool = self.pool.clone();
+            pool.install(|| {
+                self.rebuild()?;
+                self.compute_forces(false);
+                Ok::<(), ConfigError>(())
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The contact law between particle types `a` and `b`.
+    pub fn law(&self, a: u16, b: u16) -> Option<&ContactLaw> {
+        let k = self.law_index[a as usize * self.ntypes + b as usize];
+        self.laws.get(k as usize)
+    }
+
+    /// Rebuilds the pair list: wraps periodic positions, reorders particles by cell
+    /// and carries every contact's history over by the ids of its two particles.
+    fn rebuild(&mut self) -> Result<(), ConfigError> {
+        let n = self.particles.len();
+        for x in self.particles.pos.iter_mut() {
+            self.domain.wrap(x);
+        }
+        // Histories of the old list, keyed by id pair (smaller id first).
+        let stride = self.stride;
+        let mut saved: std::collections::HashMap<(u64, u64), (bool, usize)> = std::collections::HashMap::new();
+        if stride > 0 && !self.search.list.is_empty() {
+            let firsts = self.search.list.firsts();
+            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+                let s = &self.state[k * stride..(k + 1) * stride];
+                if s.iter().any(|&x| x != 0.0) {
+                    let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
+                    saved.insert((a.min(b), a.max(b)), (a < b, k));
+                }
+            }
+        }
+        let old_state = std::mem::take(&mut self.state);
+        let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
+        let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
+        self.particles.permute(&order);
+        for p in self.providers.iter_mut() {
+            p.on_reorder(&order, &self.particles);
+        }
+        self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
+        self.search.build(&grid, &self.domain, &self.particles.pos, &self.particles.radius, &self.frozen);
+        let npairs = self.search.list.len();
+        self.state = vec![0.0; npairs * stride];
+        if !saved.is_empty() {
+            let firsts = self.search.list.firsts();
+            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+                let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
+                if let Some(&(old_first_smaller, old_k)) = saved.get(&(a.min(b), a.max(b))) {
+                    let li =
+                        self.law_index[self.particles.kind[i as usize] as usize * self.ntypes + self.particles.kind[j as usize] as usize];
+                    let dst = &mut self.state[k * stride..(k + 1) * stride];
+                    dst.copy_from_slice(&old_state[old_k * stride..(old_k + 1) * stride]);
+                    if old_first_smaller != (a < b) {
+                        self.laws[li as usize].swap_state(dst);
+                    }
+                }
+            }
+        }
+        self.touch = vec![0; npairs];
+        self.pair_out = vec![PairOut::default(); npairs];
+        Ok(())
+    }
+
+    /// Contact forces of every pair, gathered per particle, plus gravity and providers.
+    /// With `account` the dissipated energy is added to the budget.
+    fn compute_forces(&mut self, account: bool) {
+        let n = self.particles.len();
+        let Simulation { particles: p, search, laws, law_index, ntypes, stride, state, touch, pair_out, domain, dt, .. } = self;
+        let (offsets, nb) = (&search.list.offsets, &search.list.neighbours);
+        let (stride, nk, dt) = (*stride, *ntypes, *dt);
+        let periodic = domain.any_periodic();
+        let domain = *domain;
+        let nblocks = n.div_ceil(BLOCK);
+        let mut jobs = Vec::with_capacity(nblocks);
+        let (mut out_rest, mut touch_rest, mut state_rest) = (&mut pair_out[..], &mut touch[..], &mut state[..]);
+        for b in 0..nblocks {
+            let (i0, i1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+            let len = (offsets[i1] - offsets[i0]) as usize;
+            let (o, ro) = std::mem::take(&mut out_rest).split_at_mut(len);
+            let (t, rt) = std::mem::take(&mut touch_rest).split_at_mut(len);
+            let (s, rs) = std::mem::take(&mut state_rest).split_at_mut(len * stride);
+            out_rest = ro;
+            touch_rest = rt;
+            state_rest = rs;
+            jobs.push((i0, i1, o, t, s));
+        }
+        let p: &Particles = p;
+        let losses: Vec<(f64, f64)> = jobs
+            .into_par_iter()
+            .map(|(i0, i1, out, touch, state)| {
+                let base = offsets[i0] as usize;
+                let (mut dl, mut fl) = (0.0, 0.0);
+                for i in i0..i1 {
+                    let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
+                    for k in offsets[i] as usize..offsets[i + 1] as usize {
+                        let j = nb[k] as usize;
+                        let lk = k - base;
+                        let mut d = xi - p.pos[j];
+                        if periodic {
+                            domain.minimum_image(&mut d);
+                        }
+                        let d2 = d.norm_squared();
+                        let rj = p.radius[j];
+                        let rs = ri + rj;
+                        let law = &laws[law_index[ki * nk + p.kind[j] as usize] as usize];
+                        let st = &mut state[lk * stride..lk * stride + law.state_len()];
+                        let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
+                        if d2 >= (rs + reach) * (rs + reach) {
+                            touch[lk] = 0;
+                            st.iter_mut().for_each(|x| *x = 0.0);
+                            continue;
+                        }
+                        let dist = d2.sqrt();
+                        let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
+                        let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
+                        let kin =
+                            ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], dt);
+                        let load = law.evaluate(&kin, st);
+                        if !load.active {
+                            touch[lk] = 0;
+                            continue;
+                        }
+                        let f = kin.normal * load.normal_force() + load.tangential;
+                        let nxt = kin.normal.cross(&load.tangential);
+                        out[lk] = PairOut { f, ti: load.rolling_torque - nxt * kin.lever_i, tj: -load.rolling_torque - nxt * kin.lever_j };
+                        touch[lk] = 1;
+                        dl += load.damping_loss;
+                        fl += load.friction_loss;
+                    }
+                }
+                (dl, fl)
+            })
+            .collect();
+        if account {
+            for (dl, fl) in losses {
+                self.damping_loss += dl;
+                self.friction_loss += fl;
+            }
+        }
+        self.gather();
+        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt };
+        let (force, torque) = (&mut self.particles.force, &mut self.particles.torque);
+        // Providers read particles immutably and add into force/torque.
+        let mut f = std::mem::take(force);
+        let mut t = std::mem::take(torque);
+        for prov in self.providers.iter_mut() {
+            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut f, &mut t) {
+                eprintln!("warning: provider {}: {e}", prov.name());
+            }
+        }
+        self.particles.force = f;
+        self.particles.torque = t;
+    }
+
+    /// Sums pair forces per particle in a fixed order and adds gravity.
+    fn gather(&mut self) {
+        let list = &self.search.list;
+        let (touch, out, g) = (&self.touch, &self.pair_out, self.gravity);
+        let p = &mut self.particles;
+        let mass = &p.mass;
+        p.force.par_chunks_mut(BLOCK).zip(p.torque.par_chunks_mut(BLOCK)).zip(p.coordination.par_chunks_mut(BLOCK)).enumerate().for_each(
+            |(b, ((fs, ts), cs))| {
+                for (o, ((f, t), c)) in fs.iter_mut().zip(ts.iter_mut()).zip(cs.iter_mut()).enumerate() {
+                    let i = b * BLOCK + o;
+                    let mut fi = g * mass[i];
+                    let mut ti = Vec3::zeros();
+                    let mut ci = 0;
+                    for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
+                        if touch[k] != 0 {
+                            fi += out[k].f;
+                            ti += out[k].ti;
+                            ci += 1;
+                        }
+                    }
+                    for q in list.col_offsets[i] as usize..list.col_offsets[i + 1] as usize {
+                        let k = list.col_pairs[q] as usize;
+                        if touch[k] != 0 {
+                            fi -= out[k].f;
+                            ti += out[k].tj;
+                            ci += 1;
+                        }
+                    }
+                    *f = fi;
+                    *t = ti;
+                    *c = ci;
+                }
+            },
+        );
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) -> Result<(), RunError> {
+        let pool = self.pool.clone();
+        pool.install(|| self.step_inner())
+    }
+
+    /// Advances `n` steps.
+    pub fn run_steps(&mut self, n: u64) -> Result<(), RunError> {
+        let pool = self.pool.clone();
+        pool.install(|| {
+            for _ in 0..n {
+                self.step_inner()?;
+            }
+            Ok(())
+        })
+    }
+
+    fn step_inner(&mut self) -> Result<(), RunError> {
+        let (dt, half) = (self.dt, 0.5 * self.dt);
+        {
+            let p = &mut self.particles;
+            let (f, t, im, ii) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
+            p.pos.par_chunks_mut(BLOCK).zip(p.vel.par_chunks_mut(BLOCK)).zip(p.omega.par_chunks_mut(BLOCK)).enumerate().for_each(
+                |(b, ((xs, vs), ws))| {
+                    for o in 0..xs.len() {
+                        let i = b * BLOCK + o;
+                        vs[o] += f[i] * (im[i] * half);
+                        xs[o] += vs[o] * dt;
+                        ws[o] += t[i] * (ii[i] * half);
+                    }
+                },
+            );
+        }
+        if self.search.needs_rebuild(&self.particles.pos, &self.domain) {
+            self.rebuild()?;
+        }
+        self.compute_forces(true);
+        {
+            let p = &mut self.particles;
+            let (f, t, im, ii) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
+            p.vel.par_chunks_mut(BLOCK).zip(p.omega.par_chunks_mut(BLOCK)).enumerate().for_each(|(b, (vs, ws))| {
+                for o in 0..vs.len() {
+                    let i = b * BLOCK + o;
+                    vs[o] += f[i] * (im[i] * half);
+                    ws[o] += t[i] * (ii[i] * half);
+                }
+            });
+        }
+        self.step += 1;
+        self.time += dt;
+        let ctx = StepContext { step: self.step, time: self.time, dt };
+        for prov in self.providers.iter_mut() {
+            prov.after_step(&ctx, &self.particles)?;
+        }
+        self.check_stability()
+    }
+
+    /// Stops the run when a particle's state is not finite, it has left the domain, or
+    /// it moves more than a quarter of its radius per step.
+    fn check_stability(&self) -> Result<(), RunError> {
+        let p = &self.particles;
+        let (dt, domain) = (self.dt, &self.domain);
+        let bad = (0..p.len()).into_par_iter().find_first(|&i| {
+            let (x, v, w) = (&p.pos[i], &p.vel[i], &p.omega[i]);
+            !(x.iter().chain(v.iter()).chain(w.iter()).all(|c| c.is_finite()) && domain.contains(x) && v.norm() * dt <= 0.25 * p.radius[i])
+        });
+        let Some(i) = bad else { return Ok(()) };
+        let (x, v) = (&p.pos[i], &p.vel[i]);
+        let (what, cause) = if !x.iter().chain(v.iter()).chain(p.omega[i].iter()).all(|c| c.is_finite()) {
+            (
+                "position or velocity is not finite".to_string(),
+                "the time step is too large for the contact stiffness; lower run.dt (or run.safety)".to_string(),
+            )
+        } else if !domain.contains(x) {
+            (
+                format!("left the domain at {:?}", crate::math::arr3(x)),
+                "a wall leaks or the domain is too small; check walls and [domain], or lower run.dt if it was shot out".into(),
+            )
+        } else {
+            (
+                format!("moves {:.3e} m per step, more than a quarter of its radius {:.3e} m", v.norm() * dt, p.radius[i]),
+                format!(
+                    "the time step is too large for the stiffness (limit {:e} s, {}) or an overlap was created; lower run.dt",
+                    self.limit.limit(),
+                    self.limit.reason()
+                ),
+            )
+        };
+        Err(RunError::Unstable { step: self.step, time: self.time, particle: p.id[i], what, cause })
+    }
+
+    /// The energy budget now.
+    pub fn energy(&self) -> EnergyBudget {
+        let p = &self.particles;
+        let mut e = EnergyBudget { dissipated_damping: self.damping_loss, dissipated_friction: self.friction_loss, ..Default::default() };
+        for i in 0..p.len() {
+            if p.is_frozen(i) {
+                continue;
+            }
+            e.kinetic_translational += 0.5 * p.mass[i] * p.vel[i].norm_squared();
+            e.kinetic_rotational += 0.5 * p.inertia(i) * p.omega[i].norm_squared();
+            e.gravitational -= p.mass[i] * self.gravity.dot(&p.pos[i]);
+        }
+        self.for_each_contact(|_, _, law, kin, state| {
+            let mut s = state.to_vec();
+            let mut k = *kin;
+            k.dt = 0.0;
+            let load = law.evaluate(&k, &mut s);
+            e.contact_elastic += law.stored_energy(&k, &s, &load);
+        });
+        for prov in &self.providers {
+            let pe = prov.energy();
+            e.provider_stored += pe.stored;
+            e.provider_dissipated += pe.dissipated;
+            e.work_in += pe.work_in;
+        }
+        e
+    }
+
+    /// Calls `f(i, j, law, kinematics, state)` for every touching pair of the last step.
+    fn for_each_contact(&self, mut f: impl FnMut(usize, usize, &ContactLaw, &ContactKinematics, &[f64])) {
+        let p = &self.particles;
+        let list = &self.search.list;
+        for i in 0..p.len() {
+            for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
+                if self.touch[k] == 0 {
+                    continue;
+                }
+                let j = list.neighbours[k] as usize;
+                let mut d = p.pos[i] - p.pos[j];
+                self.domain.minimum_image(&mut d);
+                let dist = d.norm();
+                let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
+                let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
+                let kin = ContactKinematics::between(
+                    d,
+                    dist,
+                    p.radius[i],
+                    p.radius[j],
+                    m_eff,
+                    i_eff,
+                    &p.vel[i],
+                    &p.vel[j],
+                    &p.omega[i],
+                    &p.omega[j],
+                    self.dt,
+                );
+                let law = self.law(p.kind[i], p.kind[j]).expect("law exists");
+                f(i, j, law, &kin, &self.state[k * self.stride..k * self.stride + law.state_len()]);
+            }
+        }
+    }
+
+    /// The touching contacts of the last step.
+    pub fn contacts(&self) -> Vec<ContactRecord> {
+        let list = &self.search.list;
+        let p = &self.particles;
+        let mut out = Vec::new();
+        for i in 0..p.len() {
+            for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
+                if self.touch[k] == 0 {
+                    continue;
+                }
+                let j = list.neighbours[k] as usize;
+                let mut d = p.pos[i] - p.pos[j];
+                self.domain.minimum_image(&mut d);
+                let n = d / d.norm();
+                let f = self.pair_out[k].f;
+                let fn_ = n * n.dot(&f);
+                out.push(ContactRecord {
+                    i: p.id[i],
+                    j: p.id[j],
+                    index_i: i,
+                    index_j: j,
+                    normal: n,
+                    normal_force: fn_,
+                    tangential_force: f - fn_,
+                });
+            }
+        }
+        out
+    }
+
+    /// A VTK frame of the particles.
+    pub fn particle_frame(&self) -> Frame {
+        snapshot_frame(&self.particles.snapshot(self.time))
+    }
+
+    /// A VTK frame of the contacts as line cells between particle centres, with
+    /// normal and tangential force.
+    pub fn contact_frame(&self) -> Frame {
+        let contacts = self.contacts();
+        let points = self.particles.pos.iter().map(crate::math::arr3).collect();
+        let lines = contacts.iter().map(|c| [c.index_i as u32, c.index_j as u32]).collect();
+        let cell_fields = vec![
+            Field {
+                name: "normal_force".into(),
+                data: FieldData::Vectors(contacts.iter().map(|c| crate::math::arr3(&c.normal_force)).collect()),
+            },
+            Field {
+                name: "tangential_force".into(),
+                data: FieldData::Vectors(contacts.iter().map(|c| crate::math::arr3(&c.tangential_force)).collect()),
+            },
+            Field {
+                name: "normal_force_magnitude".into(),
+                data: FieldData::Scalars(contacts.iter().map(|c| c.normal_force.norm()).collect()),
+            },
+        ];
+        Frame { points, cells: Cells::Lines(lines), point_fields: Vec::new(), cell_fields }
+    }
+
+    /// Writes one output frame (particles, contacts if asked, provider parts) into
+    /// the series in `dir`, creating it on first use.
+    pub fn write_frame(&mut self, dir: &Path) -> Result<Vec<PathBuf>, RunError> {
+        if self.series.as_ref().is_none_or(|s| s.pvd_path().parent() != Some(dir)) {
+            self.series = Some(FrameSeries::create(dir, &self.scene.output.prefix)?);
+        }
+        let mut parts: Vec<(String, Frame)> = vec![("particles".into(), self.particle_frame())];
+        if self.scene.output.contacts {
+            parts.push(("contacts".into(), self.contact_frame()));
+        }
+        for prov in &self.providers {
+            parts.extend(prov.frames(&self.particles));
+        }
+        let refs: Vec<(&str, &Frame)> = parts.iter().map(|(n, f)| (n.as_str(), f)).collect();
+        let time = self.time;
+        Ok(self.series.as_mut().expect("series was just created").write_frame(time, &refs)?)
+    }
+
+    /// The `.pvd` index of the frames written so far, if any.
+    pub fn pvd_path(&self) -> Option<&Path> {
+        self.series.as_ref().map(|s| s.pvd_path())
+    }
+
+    /// Number of steps the scene's `[run]` asks for.
+    pub fn scheduled_steps(&self) -> u64 {
+        match (self.scene.run.steps, self.scene.run.duration) {
+            (Some(s), _) => s,
+            (None, Some(d)) => (d / self.dt).ceil() as u64,
+            (None, None) => 0,
+        }
+    }
+
+    /// Runs the scene's schedule from the current step: frames every `output.every`
+    /// steps, checkpoints every `output.checkpoint_every` steps. `progress` is called
+    /// after every step. On an instability the frames and checkpoint written so far
+    /// are kept, and a last frame of the failing state is written for inspection.
+    pub fn run(&mut self, mut progress: impl FnMut(&Simulation) + Send) -> Result<RunSummary, RunError> {
+        let total = self.scheduled_steps();
+        let out = self.scene.output.clone();
+        let dir = out.dir.as_ref().map(PathBuf::from);
+        let pool = self.pool.clone();
+        let started = std::time::Instant::now();
+        let first_step = self.step;
+        pool.install(|| {
+            if let Some(d) = &dir {
+                if self.step == 0 || self.series.is_none() {
+                    self.write_frame(d)?;
+                }
+            }
+            while self.step < total {
+                if let Err(e) = self.step_inner() {
+                    if let Some(d) = &dir {
+                        let _ = self.write_frame(d);
+                    }
+                    return Err(e);
+                }
+                progress(self);
+                if let Some(d) = &dir {
+                    if (out.every > 0 && self.step % out.every == 0) || self.step == total {
+                        self.write_frame(d)?;
+                    }
+                    if out.checkpoint_every > 0 && self.step % out.checkpoint_every == 0 {
+                        self.save_checkpoint(&d.join("checkpoint.json"))?;
+                    }
+                }
+            }
+            Ok(())
+        })?;
+        let seconds = started.elapsed().as_secs_f64();
+        let steps = self.step - first_step;
+        Ok(RunSummary {
+            steps,
+            time: self.time,
+            seconds,
+            particle_steps_per_second: (steps as f64 * self.particles.len() as f64) / seconds.max(1e-12),
+            pvd: self.pvd_path().map(Path::to_path_buf),
+            energy: self.energy(),
+            neighbour_builds: self.search.builds,
+        })
+    }
+
+    /// Saves the complete state atomically (never a half-written file).
+    pub fn save_checkpoint(&self, path: &Path) -> Result<(), RunError> {
+        let c = Checkpoint {
+            format: 1,
+            scene_hash: self.scene.hash(),
+            time: self.time,
+            step: self.step,
+            dt: self.dt,
+            particles: self.particles.clone(),
+            search: self.search.clone(),
+            state: self.state.clone(),
+            damping_loss: self.damping_loss,
+            friction_loss: self.friction_loss,
+            series: self.series.as_ref().map(|s| (s.frames_written(), s.entries().to_vec())),
+            providers: self.providers.iter().map(|p| p.checkpoint()).collect(),
+        };
+        let bytes =
+            serde_json::to_vec(&c).map_err(|e| RunError::Checkpoint { path: path.display().to_string(), message: e.to_string() })?;
+        write_atomic(path, &bytes)?;
+        Ok(())
+    }
+
+    /// Restores the state saved by [`save_checkpoint`](Self::save_checkpoint) into a
+    /// simulation built from the same scene (and with the same providers added).
+    pub fn restore_checkpoint(&mut self, path: &Path) -> Result<(), RunError> {
+        let err = |m: String| RunError::Checkpoint { path: path.display().to_string(), message: m };
+        let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let c: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| err(format!("not a checkpoint of this version: {e}")))?;
+        if c.scene_hash != self.scene.hash() {
+            return Err(err("was written by a different scene; resume with the scene that wrote it".into()));
+        }
+        if c.providers.len() != self.providers.len() {
+            return Err(err(format!("holds {} force providers, the simulation has {}", c.providers.len(), self.providers.len())));
+        }
+        for (p, s) in self.providers.iter_mut().zip(&c.providers) {
+            p.restore(s).map_err(|m| err(format!("provider {}: {m}", p.name())))?;
+        }
+        self.time = c.time;
+        self.step = c.step;
+        self.dt = c.dt;
+        self.particles = c.particles;
+        self.search = c.search;
+        self.state = c.state;
+        self.damping_loss = c.damping_loss;
+        self.friction_loss = c.friction_loss;
+        let n = self.particles.len();
+        self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
+        let npairs = self.search.list.len();
+        self.touch = vec![0; npairs];
+        self.pair_out = vec![PairOut::default(); npairs];
+        if let (Some((frames, entries)), Some(dir)) = (c.series, self.scene.output.dir.as_ref()) {
+            self.series = Some(FrameSeries::resume(Path::new(dir), &self.scene.output.prefix, frames, entries));
+        }
+        Ok(())
+    }
+
+    /// Bytes of memory per particle held by the particle arrays, the pair list, the
+    /// contact history and the per-pair force buffer (measured from the current sizes).
+    pub fn bytes_per_particle(&self) -> f64 {
+        let n = self.particles.len().max(1) as f64;
+        let pairs = self.search.list.len() as f64;
+        let particle = self.particles.bytes_per_particle() as f64 + 24.0 /* ref_pos */ + 1.0 /* frozen */ + 8.0 /* offsets, col_offsets */;
+        let per_pair = 4.0 /* neighbour */ + 4.0 /* col_pairs */ + 1.0 /* touch */ + 72.0 /* pair forces */ + 8.0 * self.stride as f64;
+        particle + per_pair * pairs / n
+    }
+}
+
+/// One touching contact.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactRecord {
+    /// Id of the first particle.
+    pub i: ParticleId,
+    /// Id of the second particle.
+    pub j: ParticleId,
+    /// Dense index of the first particle.
+    pub index_i: usize,
+    /// Dense index of the second particle.
+    pub index_j: usize,
+    /// Unit normal from j to i.
+    pub normal: Vec3,
+    /// Normal force on i [N].
+    pub normal_force: Vec3,
+    /// Tangential force on i [N].
+    pub tangential_force: Vec3,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Steps done in this run.
+    pub steps: u64,
+    /// Simulated time at the end [s].
+    pub time: f64,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// Throughput.
+    pub particle_steps_per_second: f64,
+    /// The `.pvd` index, if output was written.
+    pub pvd: Option<PathBuf>,
+    /// Energy budget at the end.
+    pub energy: EnergyBudget,
+    /// Pair-list builds so far.
+    pub neighbour_builds: u64,
+}
