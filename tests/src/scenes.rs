@@ -1,0 +1,239 @@
+//! Small scenes for the verification tests, and a recorder for two-body impacts.
+
+use crate::analytic::Mat;
+use dem_core::scene::{ContactSettings, OutputSettings, ParticleSource, RunSettings};
+use dem_core::{Domain, EffectRegistry, Interaction, LawSpec, ParticleType, Scene, Simulation, Vec3};
+
+/// Builds a [`Scene`] in Rust: no gravity, a closed box of +-0.1 m, one worker thread,
+/// the default Hertz-Mindlin law, unless told otherwise. Each material added also
+/// defines a particle type of the same name.
+#[derive(Clone, Debug)]
+pub struct SceneBuilder {
+    /// The scene being built.
+    pub scene: Scene,
+}
+
+impl Default for SceneBuilder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl SceneBuilder {
+    /// An empty scene (see the type's documentation for the defaults).
+    pub fn new() -> Self {
+        SceneBuilder {
+            scene: Scene {
+                gravity: [0.0; 3],
+                domain: Domain { lo: [-0.1; 3], hi: [0.1; 3], periodic: [false; 3] },
+                run: RunSettings { threads: 1, ..RunSettings::default() },
+                materials: Vec::new(),
+                particle_types: Vec::new(),
+                interactions: Vec::new(),
+                contact: ContactSettings::default(),
+                particles: Vec::new(),
+                output: OutputSettings::default(),
+            },
+        }
+    }
+
+    /// Adds a material and a particle type of the same name.
+    pub fn material(mut self, m: &Mat) -> Self {
+        self.scene.materials.push(m.material());
+        self.scene.particle_types.push(ParticleType { name: m.name.into(), material: m.name.into() });
+        self
+    }
+
+    /// Adds the interaction of materials `a` and `b`.
+    pub fn interaction(mut self, a: &Mat, b: &Mat, restitution: f64, static_friction: f64, rolling_friction: f64) -> Self {
+        self.scene.interactions.push(Interaction::new(a.name, b.name, restitution, static_friction, rolling_friction));
+        self
+    }
+
+    /// Sets gravity [m/s^2].
+    pub fn gravity(mut self, g: [f64; 3]) -> Self {
+        self.scene.gravity = g;
+        self
+    }
+
+    /// Sets the domain.
+    pub fn domain(mut self, lo: [f64; 3], hi: [f64; 3], periodic: [bool; 3]) -> Self {
+        self.scene.domain = Domain { lo, hi, periodic };
+        self
+    }
+
+    /// Sets the time step [s].
+    pub fn dt(mut self, dt: f64) -> Self {
+        self.scene.run.dt = Some(dt);
+        self
+    }
+
+    /// Sets the largest expected impact speed for the Hertz time-step limit [m/s].
+    pub fn max_velocity(mut self, v: f64) -> Self {
+        self.scene.run.max_velocity = v;
+        self
+    }
+
+    /// Sets the neighbour-list skin [m].
+    pub fn skin(mut self, skin: f64) -> Self {
+        self.scene.run.skin = Some(skin);
+        self
+    }
+
+    /// Sets the number of worker threads.
+    pub fn threads(mut self, n: usize) -> Self {
+        self.scene.run.threads = n;
+        self
+    }
+
+    /// Sets the default contact law.
+    pub fn law(mut self, law: LawSpec) -> Self {
+        self.scene.contact.default = law;
+        self
+    }
+
+    /// Adds one free sphere of type `kind` (its id is the number of particles before it).
+    pub fn sphere(self, kind: &str, radius: f64, position: [f64; 3], velocity: [f64; 3]) -> Self {
+        self.list(kind, radius, vec![position], vec![velocity], false)
+    }
+
+    /// Adds one frozen sphere of type `kind`.
+    pub fn frozen_sphere(self, kind: &str, radius: f64, position: [f64; 3]) -> Self {
+        self.list(kind, radius, vec![position], Vec::new(), true)
+    }
+
+    /// Adds a list of spheres of one radius.
+    pub fn list(mut self, kind: &str, radius: f64, positions: Vec<[f64; 3]>, velocities: Vec<[f64; 3]>, frozen: bool) -> Self {
+        self.scene.particles.push(ParticleSource::List { kind: kind.into(), radius, positions, velocities, frozen });
+        self
+    }
+
+    /// The scene.
+    pub fn build(self) -> Scene {
+        self.scene
+    }
+
+    /// The simulation of the scene, with the core effects.
+    pub fn simulation(self) -> Simulation {
+        simulation(&self.scene)
+    }
+}
+
+/// Builds the simulation of `scene` with the core effects, panicking with the error.
+pub fn simulation(scene: &Scene) -> Simulation {
+    Simulation::from_scene(scene, &EffectRegistry::with_core()).unwrap_or_else(|e| panic!("scene must build: {e}"))
+}
+
+/// Position, velocity and angular velocity of particle `id`.
+pub fn state_of(sim: &Simulation, id: u64) -> (Vec3, Vec3, Vec3) {
+    let i = sim.index_of(id).unwrap_or_else(|| panic!("particle {id} exists"));
+    let p = sim.particles();
+    (p.pos[i], p.vel[i], p.omega[i])
+}
+
+/// What happened during the impact of particles 0 and 1.
+#[derive(Clone, Debug)]
+pub struct ImpactRecord {
+    /// Steps run.
+    pub steps: u64,
+    /// Steps after which the pair was reported touching by `contacts()`.
+    pub contact_steps: u64,
+    /// Contact onset, interpolated linearly between the samples around it [s].
+    pub onset: f64,
+    /// Contact end, interpolated linearly between the samples around it [s].
+    pub end: f64,
+    /// Largest overlap r_0 + r_1 - |x_0 - x_1| sampled at the end of a step [m].
+    pub max_overlap: f64,
+    /// Largest normal force magnitude reported by `contacts()` [N].
+    pub max_normal_force: f64,
+    /// Unit normal from 1 to 0 at the largest overlap.
+    pub normal_at_max: Vec3,
+    /// Velocities of 0 and 1 before the impact.
+    pub v_before: [Vec3; 2],
+    /// Angular velocities of 0 and 1 before the impact.
+    pub w_before: [Vec3; 2],
+    /// Velocities of 0 and 1 after the impact.
+    pub v_after: [Vec3; 2],
+    /// Angular velocities of 0 and 1 after the impact.
+    pub w_after: [Vec3; 2],
+}
+
+impl ImpactRecord {
+    /// Contact duration from the interpolated onset and end [s].
+    pub fn duration(&self) -> f64 {
+        self.end - self.onset
+    }
+
+    /// Normal coefficient of restitution -(v_rel' . n) / (v_rel . n), with n the normal at
+    /// the largest overlap.
+    pub fn restitution(&self) -> f64 {
+        let n = self.normal_at_max;
+        -(self.v_after[0] - self.v_after[1]).dot(&n) / (self.v_before[0] - self.v_before[1]).dot(&n)
+    }
+}
+
+/// Steps `sim` until particles 0 and 1 have touched and separated again, sampling
+/// the overlap every step; panics when that takes more than `max_steps`.
+pub fn run_impact(sim: &mut Simulation, max_steps: u64) -> ImpactRecord {
+    let dt = sim.dt();
+    let r = [0u64, 1].map(|id| sim.particles().radius[sim.index_of(id).expect("particle exists")]);
+    let overlap = |sim: &Simulation| {
+        let (x0, _, _) = state_of(sim, 0);
+        let (x1, _, _) = state_of(sim, 1);
+        (r[0] + r[1] - (x0 - x1).norm(), (x0 - x1).normalize())
+    };
+    let (_, v0, w0) = state_of(sim, 0);
+    let (_, v1, w1) = state_of(sim, 1);
+    let (mut prev, _) = overlap(sim);
+    assert!(prev < 0.0, "the spheres must start apart (overlap {prev:e} m)");
+    let mut rec = ImpactRecord {
+        steps: 0,
+        contact_steps: 0,
+        onset: f64::NAN,
+        end: f64::NAN,
+        max_overlap: 0.0,
+        max_normal_force: 0.0,
+        normal_at_max: Vec3::zeros(),
+        v_before: [v0, v1],
+        w_before: [w0, w1],
+        v_after: [Vec3::zeros(); 2],
+        w_after: [Vec3::zeros(); 2],
+    };
+    let mut after = 0;
+    for k in 1..=max_steps {
+        sim.step().unwrap_or_else(|e| panic!("impact step {k}: {e}"));
+        rec.steps = k;
+        let (d, n) = overlap(sim);
+        let contacts = sim.contacts();
+        if !contacts.is_empty() {
+            rec.contact_steps += 1;
+            for c in &contacts {
+                rec.max_normal_force = rec.max_normal_force.max(c.normal_force.norm());
+            }
+        }
+        let t = k as f64 * dt;
+        if prev <= 0.0 && d > 0.0 && rec.onset.is_nan() {
+            rec.onset = t - dt * d / (d - prev);
+        }
+        if prev > 0.0 && d <= 0.0 {
+            rec.end = t - dt * d / (d - prev);
+        }
+        if d > rec.max_overlap {
+            rec.max_overlap = d;
+            rec.normal_at_max = n;
+        }
+        prev = d;
+        if !rec.end.is_nan() {
+            after += 1;
+            if after > 3 {
+                let (_, v0, w0) = state_of(sim, 0);
+                let (_, v1, w1) = state_of(sim, 1);
+                rec.v_after = [v0, v1];
+                rec.w_after = [w0, w1];
+                assert!(contacts.is_empty(), "the pair must be reported apart after separation");
+                return rec;
+            }
+        }
+    }
+    panic!("no complete impact within {max_steps} steps (onset {:e} s, max overlap {:e} m)", rec.onset, rec.max_overlap);
+}

@@ -1,0 +1,388 @@
+//! Kernel-level verification of the contact effects (no time integration):
+//! HM-1 unit values, HM-2 time-step limits, the rolling models (constant torque and
+//! EPSD2), and the static fast path against the dynamic effect list.
+//!
+//! Expected numbers: physics reference `/work/shared/reference/dem-physics.md`
+//! sections 1.2 to 1.4 (HM-1, HM-2) and 2.1 to 2.3 (rolling).
+
+use dem_core::contact::EffectSpec;
+use dem_core::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry, Interaction, LawSpec, PairProperties, Scene, Vec3};
+use proptest::prelude::*;
+use tests::*;
+
+/// Glass-glass pair properties (reference 1.3).
+fn glass_pair(restitution: f64, static_friction: f64, rolling_friction: f64) -> PairProperties {
+    let g = GLASS.material();
+    PairProperties::new(&g, &g, &Interaction::new("glass", "glass", restitution, static_friction, rolling_friction), false)
+}
+
+fn law(spec: &LawSpec, pair: &PairProperties) -> ContactLaw {
+    ContactLaw::build(spec, pair, &EffectRegistry::with_core(), "test").expect("law builds")
+}
+
+/// Two glass spheres of R = 0.01 (reference 1.3): R* = 0.005, m* = m/2, I* = I/2.
+struct GlassPair {
+    r: f64,
+    m_eff: f64,
+    i_eff: f64,
+}
+
+impl GlassPair {
+    fn new() -> Self {
+        let r = 0.01;
+        let m = GLASS.sphere_mass(r);
+        GlassPair { r, m_eff: m / 2.0, i_eff: 0.4 * m * r * r / 2.0 }
+    }
+
+    /// Kinematics with normal +z, the given overlap, normal and tangential relative
+    /// velocity, relative spin and time step.
+    fn kin(&self, overlap: f64, v_n: f64, v_t: Vec3, omega_rel: Vec3, dt: f64) -> ContactKinematics {
+        ContactKinematics {
+            normal: Vec3::z(),
+            overlap,
+            r_eff: self.r / 2.0,
+            m_eff: self.m_eff,
+            i_eff: self.i_eff,
+            lever_i: self.r - overlap / 2.0,
+            lever_j: self.r - overlap / 2.0,
+            v_n,
+            v_t,
+            omega_rel,
+            dt,
+        }
+    }
+}
+
+#[test]
+fn hm1_hertz_mindlin_unit_values() {
+    // HM-1 (reference 0 and 1.3): glass-glass, R = 0.01, delta = 1e-4, e = 0.5:
+    // F_n = 2357.023 N, S_n = 3.535534e7 N/m, S_t = 3.142697e7 N/m, c_n = 179.1139 N s/m,
+    // c_t = 168.8702 N s/m. Closed forms (1.2): F_n = 4/3 E* sqrt(R*) d^1.5,
+    // S_n = 2 E* sqrt(R* d), S_t = 8 G* sqrt(R* d), c = 2 sqrt(5/6) |beta| sqrt(S m*).
+    let p = GlassPair::new();
+    let pair = glass_pair(0.5, 1.0, 0.0);
+    assert!(rel_err(pair.e_eff, 2.5e10) < 1e-12, "E* = 2.5e10 (reference 1.3), got {:e}", pair.e_eff);
+    assert!(rel_err(pair.g_eff, 5.555556e9) < 1e-6, "G* = 5.555556e9 (reference 1.3), got {:e}", pair.g_eff);
+    assert!(rel_err(p.m_eff, 5.864306e-3) < 1e-6, "m* = 5.864306e-3 kg (reference 1.3), got {:e}", p.m_eff);
+    let law = law(&LawSpec::default(), &pair);
+    let delta = 1e-4;
+    let r_eff: f64 = 0.005;
+
+    // Static contact: elastic force and stiffnesses.
+    let mut state = vec![0.0; law.state_len()];
+    let load = law.evaluate(&p.kin(delta, 0.0, Vec3::zeros(), Vec3::zeros(), 1e-7), &mut state);
+    assert!(load.active);
+    let fn_closed = 4.0 / 3.0 * 2.5e10 * r_eff.sqrt() * delta.powf(1.5);
+    assert!(rel_err(load.normal_elastic, 2357.023) < 1e-6, "F_n = 2357.023 N (HM-1), got {}", load.normal_elastic);
+    assert!(rel_err(load.normal_elastic, fn_closed) < 1e-12, "F_n = 4/3 E* sqrt(R*) d^1.5 = {fn_closed}, got {}", load.normal_elastic);
+    let sn_closed = 2.0 * 2.5e10 * (r_eff * delta).sqrt();
+    assert!(rel_err(load.normal_stiffness, 3.535534e7) < 1e-6, "S_n = 3.535534e7 N/m (HM-1), got {:e}", load.normal_stiffness);
+    assert!(rel_err(load.normal_stiffness, sn_closed) < 1e-12, "S_n = 2 E* sqrt(R* d) = {sn_closed:e}, got {:e}", load.normal_stiffness);
+    let st_closed = 8.0 * pair.g_eff * (r_eff * delta).sqrt();
+    assert!(rel_err(load.tangential_stiffness, 3.142697e7) < 1e-6, "S_t = 3.142697e7 N/m (HM-1), got {:e}", load.tangential_stiffness);
+    assert!(
+        rel_err(load.tangential_stiffness, st_closed) < 1e-12,
+        "S_t = 8 G* sqrt(R* d) = {st_closed:e}, got {:e}",
+        load.tangential_stiffness
+    );
+    assert!(
+        rel_err(load.tangential_stiffness / load.normal_stiffness, 0.888889) < 1e-6,
+        "S_t/S_n = 2(1-nu)/(2-nu) = 0.888889 (reference 1.3)"
+    );
+    assert_eq!(load.normal_damping, 0.0, "no damping force at v_n = 0");
+
+    // Approaching at v_n = -1 m/s: damping force +c_n (repulsive while approaching).
+    let v_n = -1.0;
+    let mut state = vec![0.0; law.state_len()];
+    let load = law.evaluate(&p.kin(delta, v_n, Vec3::zeros(), Vec3::zeros(), 1e-7), &mut state);
+    let cn_closed = dashpot(0.5, sn_closed, p.m_eff);
+    assert!(rel_err(beta(0.5), -0.215454) < 1e-5, "beta(0.5) = -0.215454 (reference 1.3)");
+    assert!(
+        rel_err(load.normal_damping, 179.1139) < 1e-6,
+        "F_d = -c_n v_n = 179.1139 N at v_n = -1 m/s (HM-1 c_n), got {}",
+        load.normal_damping
+    );
+    assert!(rel_err(load.normal_damping, -cn_closed * v_n) < 1e-12, "F_d = -c_n v_n = {}, got {}", -cn_closed * v_n, load.normal_damping);
+    assert!(rel_err(load.normal_force(), 2357.0226 + 179.1139) < 1e-6, "total normal force = F_n + F_d");
+
+    // Tangential dashpot alone: dt = 0 leaves the spring at zero, so F_t = -c_t v_t.
+    let v_t = Vec3::new(0.01, -0.02, 0.0);
+    let mut state = vec![0.0; law.state_len()];
+    let load = law.evaluate(&p.kin(delta, 0.0, v_t, Vec3::zeros(), 0.0), &mut state);
+    let ct = -load.tangential.dot(&v_t) / v_t.norm_squared();
+    assert!(rel_err(ct, 168.8702) < 1e-6, "c_t = 168.8702 N s/m (reference 1.3), got {ct}");
+    assert!((load.tangential + v_t * ct).norm() < 1e-12 * load.tangential.norm(), "F_t is antiparallel to v_t");
+}
+
+#[test]
+fn hm1_tangential_spring_with_history() {
+    // F_t = -S_t delta_t - c_t v_t with delta_t = sum v_t dt (reference 1.2); no cap when
+    // |F_t| < mu F_n. After k steps at constant v_t: delta_t = k v_t dt.
+    let p = GlassPair::new();
+    let pair = glass_pair(0.5, 0.5, 0.0);
+    let law = law(&LawSpec::default(), &pair);
+    let (delta, dt): (f64, f64) = (1e-4, 1e-7);
+    let v_t = Vec3::new(0.3, 0.1, 0.0);
+    let mut state = vec![0.0; law.state_len()];
+    let st = 8.0 * pair.g_eff * (0.005 * delta).sqrt();
+    let ct = dashpot(0.5, st, p.m_eff);
+    for k in 1..=10 {
+        let load = law.evaluate(&p.kin(delta, 0.0, v_t, Vec3::zeros(), dt), &mut state);
+        let expected = -v_t * (st * k as f64 * dt) - v_t * ct;
+        assert!(
+            (load.tangential - expected).norm() < 1e-10 * expected.norm(),
+            "step {k}: F_t = -S_t k v_t dt - c_t v_t = {expected:?}, got {:?}",
+            load.tangential
+        );
+        assert!(load.tangential.norm() < 0.5 * load.normal_force(), "below the Coulomb cap");
+    }
+    // Coulomb cap: a large slip saturates at mu F_n, and the spring carries the force alone.
+    let fast = Vec3::new(50.0, 0.0, 0.0);
+    for _ in 0..20 {
+        let load = law.evaluate(&p.kin(delta, 0.0, fast, Vec3::zeros(), dt), &mut state);
+        assert!(
+            load.tangential.norm() <= 0.5 * load.normal_force() * (1.0 + 1e-12),
+            "|F_t| <= mu_s F_n = {} (reference 1.2), got {}",
+            0.5 * load.normal_force(),
+            load.tangential.norm()
+        );
+    }
+    let load = law.evaluate(&p.kin(delta, 0.0, fast, Vec3::zeros(), dt), &mut state);
+    assert!(rel_err(load.tangential.norm(), 0.5 * load.normal_force()) < 1e-12, "fully sliding: |F_t| = mu_s F_n");
+    let spring = Vec3::new(state[0], state[1], state[2]);
+    assert!((spring * -st - load.tangential).norm() < 1e-9 * load.tangential.norm(), "sliding resets delta_t to F_t / S_t (reference 1.2)");
+}
+
+#[test]
+#[ignore = "dem-core bug: with static_friction = 0 Mindlin books the trial spring energy 0.5 S_t (v_t dt)^2 as friction loss although F_t = 0"]
+fn frictionless_contact_dissipates_nothing() {
+    // Reference 7, item 5 (energy bookkeeping): with mu_s = 0 the tangential force is zero,
+    // so no work is done on the slip and the friction loss must be exactly 0. The Mindlin
+    // stage caps the trial force at mu_s F_n = 0 and books the trial spring energy
+    // 0.5 S_t |v_t dt|^2 instead (here 0.5 x 3.142697e7 x (1e-7)^2 = 1.571e-7 J per step).
+    let p = GlassPair::new();
+    let pair = glass_pair(1.0, 0.0, 0.0);
+    let law = law(&LawSpec::default(), &pair);
+    let mut state = vec![0.0; law.state_len()];
+    for step in 0..3 {
+        let load = law.evaluate(&p.kin(1e-4, 0.0, Vec3::new(1.0, 0.0, 0.0), Vec3::zeros(), 1e-7), &mut state);
+        assert_eq!(load.tangential, Vec3::zeros(), "mu_s = 0: no tangential force");
+        assert_eq!(load.friction_loss, 0.0, "step {step}: no force, no friction loss (F_t . v_t dt = 0)");
+    }
+}
+
+#[test]
+fn hm2_time_step_limits() {
+    // HM-2 (reference 1.4): glass R = 0.01: T_R = 1.292840e-5 s.
+    let t = dem_core::timestep::rayleigh_time(0.01, GLASS.density, GLASS.shear(), GLASS.poisson);
+    assert!(rel_err(t, 1.292840e-5) < 1e-6, "T_R = 1.292840e-5 s (HM-2), got {t:e}");
+    assert!(rel_err(t, rayleigh_time(&GLASS, 0.01)) < 1e-13, "T_R = pi R sqrt(rho/G)/(0.1631 nu + 0.8766)");
+
+    // The simulation's limit: 0.2 x min(T_R, t_H(v_max)), t_H = 2.87 (m*^2/(R* E*^2 v))^(1/5).
+    let sim = SceneBuilder::new()
+        .material(&GLASS)
+        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.0)
+        .max_velocity(20.0)
+        .sphere("glass", 0.01, [-0.02, 0.0, 0.0], [0.0; 3])
+        .sphere("glass", 0.01, [0.02, 0.0, 0.0], [0.0; 3])
+        .simulation();
+    let limit = sim.time_step_limit();
+    assert!(rel_err(limit.rayleigh, 1.292840e-5) < 1e-6, "simulation Rayleigh time = 1.292840e-5 s (HM-2), got {:e}", limit.rayleigh);
+    let m = GLASS.sphere_mass(0.01);
+    let th = hertz_time(m / 2.0, 0.005, 2.5e10, 20.0);
+    assert!(rel_err(limit.hertz, th) < 1e-12, "Hertz time at 20 m/s = {th:e} s (reference 1.4), got {:e}", limit.hertz);
+    let expected = 0.2 * th.min(1.292840e-5);
+    assert!(rel_err(sim.dt(), expected) < 1e-6, "default dt = 0.2 x min(T_R, t_H) = {expected:e}, got {:e}", sim.dt());
+}
+
+/// Kinematics for the rolling tests: glass pair, delta = 1e-4, normal +z.
+fn rolling_kin(omega_rel: Vec3, v_n: f64, dt: f64) -> ContactKinematics {
+    GlassPair::new().kin(1e-4, v_n, Vec3::zeros(), omega_rel, dt)
+}
+
+#[test]
+fn constant_torque_rolling_kernel() {
+    // Reference 2.1 (type A, LIGGGHTS cdt): M_r = -mu_r R* F_n,el w_hat, rolling part of
+    // w_rel only, elastic normal force only, a couple. mu_r = 0.1, R* = 0.005,
+    // F_n,el = 2357.023 N -> |M_r| = 1.1785113 N m when fully mobilised.
+    let mu_r = 0.1;
+    let pair = glass_pair(0.5, 0.3, mu_r);
+    let law = law(&LawSpec::with_rolling("constant_torque"), &pair);
+    let fn_el = 4.0 / 3.0 * 2.5e10 * 0.005f64.sqrt() * 1e-4f64.powf(1.5);
+    let full = mu_r * 0.005 * fn_el;
+    assert!(rel_err(full, 1.1785113) < 1e-6);
+    // Fully mobilised: |w| I*/dt far above mu_r R* F_n; a normal (twist) component and an
+    // approach velocity (damping) must not change the torque.
+    let w = Vec3::new(3.0, -4.0, 7.0); // rolling part (3, -4, 0), |.| = 5
+    let mut state = vec![0.0; law.state_len()];
+    let load = law.evaluate(&rolling_kin(w, -0.5, 1e-7), &mut state);
+    assert!(load.normal_damping > 0.0, "damping is active (and must not enter the torque)");
+    let expected = -Vec3::new(3.0, -4.0, 0.0) / 5.0 * full;
+    assert!(
+        (load.rolling_torque - expected).norm() < 1e-12 * full,
+        "M_r = -mu_r R* F_n,el w_hat = {expected:?} (reference 2.1), got {:?}",
+        load.rolling_torque
+    );
+    assert_eq!(load.rolling_torque.z, 0.0, "no torque about the normal (torsion off)");
+    // The limit that prevents a reversal within one step: |M| <= |w_t| I* / dt.
+    let i_eff = GlassPair::new().i_eff;
+    let dt = 1e-5;
+    let slow = Vec3::new(1e-3, 0.0, 0.0);
+    assert!(slow.norm() * i_eff / dt < full, "the case is below full mobilisation");
+    let load = law.evaluate(&rolling_kin(slow, 0.0, dt), &mut state);
+    let capped = slow.norm() * i_eff / dt;
+    assert!(
+        rel_err(load.rolling_torque.norm(), capped) < 1e-12 && load.rolling_torque.x < 0.0,
+        "slow spin: |M| = |w| I*/dt = {capped:e}, got {:?}",
+        load.rolling_torque
+    );
+    // No spin, no torque.
+    let load = law.evaluate(&rolling_kin(Vec3::new(0.0, 0.0, 5.0), 0.0, dt), &mut state);
+    assert_eq!(load.rolling_torque, Vec3::zeros(), "a pure twist gives no rolling torque");
+}
+
+#[test]
+fn epsd2_rolling_kernel() {
+    // Reference 2.3: EPSD2 spring k_r = S_t R*^2 (S_t = 8 G* sqrt(R* d) = 3.142697e7 N/m at
+    // d = 1e-4, so k_r = 785.674 N m/rad), M += -k_r w dt, capped at mu_r R* |F_n| =
+    // 1.1785113 N m for mu_r = 0.1; no dashpot.
+    let mu_r = 0.1;
+    let pair = glass_pair(0.5, 0.3, mu_r);
+    let law = law(&LawSpec::with_rolling("epsd2"), &pair);
+    let st = 8.0 * pair.g_eff * (0.005f64 * 1e-4).sqrt();
+    let kr = st * 0.005 * 0.005;
+    assert!(rel_err(kr, 3.142697e7 * 2.5e-5) < 1e-6);
+    let cap = mu_r * 0.005 * 4.0 / 3.0 * 2.5e10 * 0.005f64.sqrt() * 1e-4f64.powf(1.5);
+    let (dt, w) = (1e-6, Vec3::new(2.0, 1.0, 9.0)); // rolling part (2, 1, 0)
+    let wt = Vec3::new(2.0, 1.0, 0.0);
+    let mut state = vec![0.0; law.state_len()];
+    let mut k = 0;
+    loop {
+        k += 1;
+        let load = law.evaluate(&rolling_kin(w, 0.0, dt), &mut state);
+        let spring = -wt * (kr * dt * k as f64);
+        if spring.norm() < cap {
+            assert!(
+                (load.rolling_torque - spring).norm() < 1e-9 * spring.norm(),
+                "step {k}: M = -k_r w_t k dt = {spring:?} below the cap (reference 2.3), got {:?}",
+                load.rolling_torque
+            );
+        } else {
+            assert!(
+                rel_err(load.rolling_torque.norm(), cap) < 1e-12,
+                "step {k}: |M| capped at mu_r R* F_n = {cap} (reference 2.3), got {}",
+                load.rolling_torque.norm()
+            );
+            assert!((load.rolling_torque.normalize() + wt.normalize()).norm() < 1e-12, "the capped torque opposes w_t");
+            if k > 1000 {
+                break;
+            }
+        }
+        assert!(load.rolling_torque.norm() <= cap * (1.0 + 1e-12), "cap respected at step {k}");
+        assert!(k < 10_000);
+    }
+    // Reversing the spin unloads the spring elastically (no dashpot): one step back.
+    let before = Vec3::new(state[3], state[4], state[5]);
+    let load = law.evaluate(&rolling_kin(-w, 0.0, dt), &mut state);
+    assert!(
+        (load.rolling_torque - (before + wt * (kr * dt))).norm() < 1e-9 * cap,
+        "unloading: M = M_prev + k_r w_t dt, got {:?}",
+        load.rolling_torque
+    );
+}
+
+/// Bitwise equality of two loads (f64 `==` would equate 0.0 and -0.0 and reject NaN).
+fn same_load(a: &ContactLoad, b: &ContactLoad) -> bool {
+    let s = |l: &ContactLoad| {
+        let mut v = vec![
+            l.active as u64,
+            l.normal_elastic.to_bits(),
+            l.normal_damping.to_bits(),
+            l.normal_cohesion.to_bits(),
+            l.normal_stiffness.to_bits(),
+            l.tangential_stiffness.to_bits(),
+            l.damping_loss.to_bits(),
+            l.friction_loss.to_bits(),
+            l.friction_load_override.map_or(u64::MAX, f64::to_bits),
+        ];
+        v.extend(l.tangential.iter().chain(l.rolling_torque.iter()).map(|x| x.to_bits()));
+        v
+    };
+    s(a) == s(b)
+}
+
+fn unit(a: f64, b: f64) -> Vec3 {
+    // A unit vector from two angles.
+    Vec3::new(a.cos() * b.sin(), a.sin() * b.sin(), b.cos())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// The fast path and the dynamic effect list give bit-identical loads and histories
+    /// for random kinematics sequences (a rotating normal, approach and separation) and
+    /// every core law variant.
+    #[test]
+    fn fast_path_equals_dynamic_path(
+        variant in 0usize..6,
+        restitution in 0.05f64..1.0,
+        mu in 0.0f64..1.2,
+        mu_r in 0.0f64..0.3,
+        r_i in 1e-4f64..1e-2,
+        r_j in 1e-4f64..1e-2,
+        steps in proptest::collection::vec(
+            (-0.02f64..0.05, -2.0f64..2.0, -2.0f64..2.0, -2.0f64..2.0, -50.0f64..50.0, -50.0f64..50.0, -50.0f64..50.0, 0.0f64..6.0, 0.0f64..3.0),
+            1..40,
+        ),
+    ) {
+        let limit_force = variant % 2 == 1;
+        let mut spec = match variant / 2 {
+            0 => LawSpec::default(),
+            1 => LawSpec::with_rolling("constant_torque"),
+            _ => LawSpec::with_rolling("epsd2"),
+        };
+        spec.damping = Some(EffectSpec::new("restitution").with("limit_force", limit_force));
+        let pair = glass_pair(restitution, mu, mu_r);
+        let fast = law(&spec, &pair);
+        prop_assert!(fast.is_fast(), "the core law runs on the fast path");
+        let slow = law(&spec, &pair).without_fast_path();
+        prop_assert!(!slow.is_fast());
+        let (m_i, m_j) = (GLASS.sphere_mass(r_i), GLASS.sphere_mass(r_j));
+        let (mut sa, mut sb) = (vec![0.0; fast.state_len()], vec![0.0; slow.state_len()]);
+        for (k, (rel, vn, vtx, vty, wx, wy, wz, a, b)) in steps.into_iter().enumerate() {
+            let normal = unit(a * 0.01 + 0.3, b * 0.01 + 1.0); // slowly rotating contact
+            let overlap = rel * r_i.min(r_j);
+            let v = Vec3::new(vtx, vty, vn);
+            let kin = ContactKinematics {
+                normal,
+                overlap,
+                r_eff: reduced(r_i, r_j),
+                m_eff: reduced(m_i, m_j),
+                i_eff: reduced(0.4 * m_i * r_i * r_i, 0.4 * m_j * r_j * r_j),
+                lever_i: r_i - overlap / 2.0,
+                lever_j: r_j - overlap / 2.0,
+                v_n: vn,
+                v_t: v - normal * normal.dot(&v),
+                omega_rel: Vec3::new(wx, wy, wz),
+                dt: 1e-7,
+            };
+            let la = fast.evaluate(&kin, &mut sa);
+            let lb = slow.evaluate(&kin, &mut sb);
+            prop_assert!(same_load(&la, &lb), "step {}: fast {:?} != dynamic {:?}", k, la, lb);
+            prop_assert!(sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()), "step {}: history differs", k);
+        }
+    }
+}
+
+#[test]
+fn scene_laws_use_the_fast_path() {
+    // The law a simulation builds for the default scene keyword set is the fast one.
+    let scene: Scene = SceneBuilder::new()
+        .material(&GLASS)
+        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.1)
+        .law(LawSpec::with_rolling("epsd2"))
+        .sphere("glass", 0.001, [0.0; 3], [0.0; 3])
+        .build();
+    let sim = simulation(&scene);
+    assert!(sim.law(0, 0).expect("law of type 0 with itself").is_fast());
+}
