@@ -154,7 +154,6 @@ fn hm1_tangential_spring_with_history() {
 }
 
 #[test]
-#[ignore = "dem-core bug: with static_friction = 0 Mindlin books the trial spring energy 0.5 S_t (v_t dt)^2 as friction loss although F_t = 0"]
 fn frictionless_contact_dissipates_nothing() {
     // Reference 7, item 5 (energy bookkeeping): with mu_s = 0 the tangential force is zero,
     // so no work is done on the slip and the friction loss must be exactly 0. The Mindlin

@@ -55,7 +55,6 @@ fn run_gas(sim: &mut Simulation) -> (f64, f64, usize) {
 }
 
 #[test]
-#[ignore = "dem-core bug: Mindlin with static_friction = 0 books the trial spring energy 0.5 S_t (v_t dt)^2 as friction loss every step (energy that never left the particles), so total() grows"]
 fn elastic_gas_conserves_total_energy() {
     // Issue / reference 7.4-7.5: total energy (kinetic + contact elastic + dissipated, from
     // `energy().total()`) conserved within 1e-4 relative over 10,000 steps.

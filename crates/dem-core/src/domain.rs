@@ -47,12 +47,18 @@ impl Domain {
     }
 
     /// Replaces `d` (a difference of two positions) by its nearest periodic image.
+    /// Positions stay within a skin of the box between wraps, so one shift suffices
+    /// (no `round`, which is a slow library call in the hot loop).
     #[inline]
     pub fn minimum_image(&self, d: &mut Vec3) {
         for a in 0..3 {
             if self.periodic[a] {
-                let l = self.length(a);
-                d[a] -= l * (d[a] / l).round();
+                let l = self.hi[a] - self.lo[a];
+                if d[a] > 0.5 * l {
+                    d[a] -= l;
+                } else if d[a] < -0.5 * l {
+                    d[a] += l;
+                }
             }
         }
     }

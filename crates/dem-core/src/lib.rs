@@ -42,6 +42,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod bench_scenes;
 pub mod contact;
 pub mod domain;
 pub mod energy;

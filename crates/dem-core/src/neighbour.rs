@@ -112,21 +112,13 @@ impl NeighbourSearch {
 
     /// True when some particle has moved more than half the skin since the last build
     /// (or the particle count changed).
-    pub fn needs_rebuild(&self, pos: &[Vec3], domain: &Domain) -> bool {
+    pub fn needs_rebuild(&self, pos: &[Vec3]) -> bool {
         if self.ref_pos.len() != pos.len() {
             return true;
         }
+        // Positions are wrapped only at builds, so x - x_ref is the true displacement.
         let limit = 0.25 * self.skin * self.skin;
-        let periodic = domain.any_periodic();
-        pos.par_chunks(BLOCK).zip(self.ref_pos.par_chunks(BLOCK)).any(|(p, r)| {
-            p.iter().zip(r).any(|(a, b)| {
-                let mut d = a - b;
-                if periodic {
-                    domain.minimum_image(&mut d);
-                }
-                d.norm_squared() > limit
-            })
-        })
+        pos.par_chunks(BLOCK).zip(self.ref_pos.par_chunks(BLOCK)).any(|(p, r)| p.iter().zip(r).any(|(a, b)| (a - b).norm_squared() > limit))
     }
 
     /// Sorts particles into cells: returns the grid and the order (new index k holds
@@ -135,10 +127,10 @@ impl NeighbourSearch {
         let mut h = 2.0 * r_max + self.reach + self.skin;
         let mut dims = [1usize; 3];
         loop {
-            for a in 0..3 {
+            for (a, dim) in dims.iter_mut().enumerate() {
                 let l = domain.length(a);
-                dims[a] = ((l / h).floor() as usize).max(1);
-                if domain.periodic[a] && dims[a] < 3 {
+                *dim = ((l / h).floor() as usize).max(1);
+                if domain.periodic[a] && *dim < 3 {
                     return Err(ConfigError::invalid(
                         format!("domain.hi[{a}]"),
                         domain.hi[a],

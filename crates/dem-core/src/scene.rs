@@ -97,10 +97,14 @@ impl Scene {
         toml::to_string(self).expect("a scene always serialises")
     }
 
-    /// A stable 64-bit hash of the scene (FNV-1a over its TOML form), to cache runs
-    /// and to check that a checkpoint belongs to the scene.
+    /// A stable 64-bit hash of the physics of the scene (FNV-1a over its TOML form,
+    /// without the thread count and output settings, which do not change results), to
+    /// cache runs and to check that a checkpoint belongs to the scene.
     pub fn hash(&self) -> u64 {
-        self.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+        let mut physics = self.clone();
+        physics.run.threads = 0;
+        physics.output = OutputSettings::default();
+        physics.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
     }
 
     /// Index of the particle type `name`.

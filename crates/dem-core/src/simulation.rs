@@ -33,6 +33,118 @@ struct PairOut {
     tj: Vec3,
 }
 
+/// Read-only particle arrays the pair loop needs.
+struct Bodies<'a> {
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    omega: &'a [Vec3],
+    radius: &'a [f64],
+    kind: &'a [u16],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+}
+
+/// Force sums the one-thread pair loop adds into directly.
+struct Scatter<'a> {
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    coordination: &'a mut [u32],
+}
+
+/// What the pair loop reads besides the particles.
+struct PairContext<'a> {
+    offsets: &'a [u32],
+    neighbours: &'a [u32],
+    laws: &'a [ContactLaw],
+    law_index: &'a [u16],
+    ntypes: usize,
+    stride: usize,
+    domain: Domain,
+    periodic: bool,
+    dt: f64,
+    /// Largest reach of any law [m].
+    reach: f64,
+}
+
+impl PairContext<'_> {
+    /// Contact forces of the pairs of rows `i0..i1`: into `out`/`touch` (local pair
+    /// indices), and, with `scatter`, added to both particles at once. Returns the
+    /// energy dissipated by damping and by friction.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn block(
+        &self,
+        p: &Bodies,
+        i0: usize,
+        i1: usize,
+        out: &mut [PairOut],
+        touch: &mut [u8],
+        state: &mut [f64],
+        mut scatter: Option<&mut Scatter>,
+    ) -> (f64, f64) {
+        let (offsets, stride) = (self.offsets, self.stride);
+        let base = offsets[i0] as usize;
+        let (mut dl, mut fl) = (0.0, 0.0);
+        for i in i0..i1 {
+            let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
+            for k in offsets[i] as usize..offsets[i + 1] as usize {
+                let j = self.neighbours[k] as usize;
+                let lk = k - base;
+                let mut d = xi - p.pos[j];
+                if self.periodic {
+                    self.domain.minimum_image(&mut d);
+                }
+                let d2 = d.norm_squared();
+                let rj = p.radius[j];
+                let rs = ri + rj;
+                // Out of range of every law: the contact (if any) ended, drop its history.
+                // `touch` says whether it was in contact at the last evaluation.
+                if d2 >= (rs + self.reach) * (rs + self.reach) {
+                    if touch[lk] != 0 {
+                        touch[lk] = 0;
+                        state[lk * stride..(lk + 1) * stride].iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    continue;
+                }
+                let law = &self.laws[self.law_index[ki * self.ntypes + p.kind[j] as usize] as usize];
+                let st = &mut state[lk * stride..lk * stride + law.state_len()];
+                let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
+                if d2 >= (rs + reach) * (rs + reach) {
+                    touch[lk] = 0;
+                    st.iter_mut().for_each(|x| *x = 0.0);
+                    continue;
+                }
+                let dist = d2.sqrt();
+                let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
+                let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
+                let kin =
+                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt);
+                let load = law.evaluate(&kin, st);
+                if !load.active {
+                    touch[lk] = 0;
+                    continue;
+                }
+                let f = kin.normal * load.normal_force() + load.tangential;
+                let nxt = kin.normal.cross(&load.tangential);
+                let po = PairOut { f, ti: load.rolling_torque - nxt * kin.lever_i, tj: -load.rolling_torque - nxt * kin.lever_j };
+                if let Some(s) = scatter.as_deref_mut() {
+                    s.force[i] += po.f;
+                    s.force[j] -= po.f;
+                    s.torque[i] += po.ti;
+                    s.torque[j] += po.tj;
+                    s.coordination[i] += 1;
+                    s.coordination[j] += 1;
+                }
+                out[lk] = po;
+                touch[lk] = 1;
+                dl += load.damping_loss;
+                fl += load.friction_loss;
+            }
+        }
+        (dl, fl)
+    }
+}
+
 /// The stable time-step limit and what sets it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TimeStepLimit {
@@ -117,6 +229,8 @@ pub struct Simulation {
     state: Vec<f64>,
     touch: Vec<u8>,
     pair_out: Vec<PairOut>,
+    ext_force: Vec<Vec3>,
+    ext_torque: Vec<Vec3>,
     damping_loss: f64,
     friction_loss: f64,
     limit: TimeStepLimit,
@@ -253,6 +367,8 @@ impl Simulation {
             state: Vec::new(),
             touch: Vec::new(),
             pair_out: Vec::new(),
+            ext_force: Vec::new(),
+            ext_torque: Vec::new(),
             damping_loss: 0.0,
             friction_loss: 0.0,
             limit,
@@ -323,6 +439,15 @@ impl Simulation {
         self.dt
     }
 
+    /// Changes the time step (e.g. a settling run at a large step, then a measured run
+    /// at a small one); refused above the stable limit unless the scene allows it.
+    pub fn set_dt(&mut self, dt: f64) -> Result<(), ConfigError> {
+        crate::error::positive("dt", dt)?;
+        Self::check_dt(dt, &self.limit, self.scene.run.allow_large_time_step)?;
+        self.dt = dt;
+        Ok(())
+    }
+
     /// The stable time-step limit and its parts.
     pub fn time_step_limit(&self) -> &TimeStepLimit {
         &self.limit
@@ -365,19 +490,19 @@ impl Simulation {
 
     /// Sets the velocity of particle `id` (takes effect from the next step).
     pub fn set_velocity(&mut self, id: ParticleId, v: Vec3) {
-        if let Some(i) = self.index_of(id) {
-            if !self.particles.is_frozen(i) {
-                self.particles.vel[i] = v;
-            }
+        if let Some(i) = self.index_of(id)
+            && !self.particles.is_frozen(i)
+        {
+            self.particles.vel[i] = v;
         }
     }
 
     /// Sets the angular velocity of particle `id`.
     pub fn set_angular_velocity(&mut self, id: ParticleId, w: Vec3) {
-        if let Some(i) = self.index_of(id) {
-            if !self.particles.is_frozen(i) {
-                self.particles.omega[i] = w;
-            }
+        if let Some(i) = self.index_of(id)
+            && !self.particles.is_frozen(i)
+        {
+            self.particles.omega[i] = w;
         }
     }
 
@@ -447,20 +572,38 @@ impl Simulation {
                 }
             }
         }
-        self.touch = vec![0; npairs];
-        self.pair_out = vec![PairOut::default(); npairs];
+        self.reset_pair_buffers();
         Ok(())
+    }
+
+    /// Sizes the per-pair buffers for the current list. Pairs that carry history count
+    /// as touching until their next evaluation, so that a contact which ended while
+    /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
+    fn reset_pair_buffers(&mut self) {
+        let (npairs, stride) = (self.search.list.len(), self.stride);
+        self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
+        self.pair_out = vec![PairOut::default(); npairs];
     }
 
     /// Contact forces of every pair, gathered per particle, plus gravity and providers.
     /// With `account` the dissipated energy is added to the budget.
-    fn compute_forces(&mut self, account: bool) {
+    fn pair_forces(&mut self, account: bool) {
         let n = self.particles.len();
+        let scatter = self.threads == 1;
         let Simulation { particles: p, search, laws, law_index, ntypes, stride, state, touch, pair_out, domain, dt, .. } = self;
-        let (offsets, nb) = (&search.list.offsets, &search.list.neighbours);
-        let (stride, nk, dt) = (*stride, *ntypes, *dt);
-        let periodic = domain.any_periodic();
-        let domain = *domain;
+        let ctx = PairContext {
+            offsets: &search.list.offsets,
+            neighbours: &search.list.neighbours,
+            laws,
+            law_index,
+            ntypes: *ntypes,
+            stride: *stride,
+            domain: *domain,
+            periodic: domain.any_periodic(),
+            dt: *dt,
+            reach: search.reach,
+        };
+        let offsets = ctx.offsets;
         let nblocks = n.div_ceil(BLOCK);
         let mut jobs = Vec::with_capacity(nblocks);
         let (mut out_rest, mut touch_rest, mut state_rest) = (&mut pair_out[..], &mut touch[..], &mut state[..]);
@@ -469,114 +612,139 @@ impl Simulation {
             let len = (offsets[i1] - offsets[i0]) as usize;
             let (o, ro) = std::mem::take(&mut out_rest).split_at_mut(len);
             let (t, rt) = std::mem::take(&mut touch_rest).split_at_mut(len);
-            let (s, rs) = std::mem::take(&mut state_rest).split_at_mut(len * stride);
+            let (s, rs) = std::mem::take(&mut state_rest).split_at_mut(len * ctx.stride);
             out_rest = ro;
             touch_rest = rt;
             state_rest = rs;
             jobs.push((i0, i1, o, t, s));
         }
-        let p: &Particles = p;
-        let losses: Vec<(f64, f64)> = jobs
-            .into_par_iter()
-            .map(|(i0, i1, out, touch, state)| {
-                let base = offsets[i0] as usize;
-                let (mut dl, mut fl) = (0.0, 0.0);
-                for i in i0..i1 {
-                    let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
-                    for k in offsets[i] as usize..offsets[i + 1] as usize {
-                        let j = nb[k] as usize;
-                        let lk = k - base;
-                        let mut d = xi - p.pos[j];
-                        if periodic {
-                            domain.minimum_image(&mut d);
-                        }
-                        let d2 = d.norm_squared();
-                        let rj = p.radius[j];
-                        let rs = ri + rj;
-                        let law = &laws[law_index[ki * nk + p.kind[j] as usize] as usize];
-                        let st = &mut state[lk * stride..lk * stride + law.state_len()];
-                        let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
-                        if d2 >= (rs + reach) * (rs + reach) {
-                            touch[lk] = 0;
-                            st.iter_mut().for_each(|x| *x = 0.0);
-                            continue;
-                        }
-                        let dist = d2.sqrt();
-                        let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
-                        let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
-                        let kin =
-                            ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], dt);
-                        let load = law.evaluate(&kin, st);
-                        if !load.active {
-                            touch[lk] = 0;
-                            continue;
-                        }
-                        let f = kin.normal * load.normal_force() + load.tangential;
-                        let nxt = kin.normal.cross(&load.tangential);
-                        out[lk] = PairOut { f, ti: load.rolling_torque - nxt * kin.lever_i, tj: -load.rolling_torque - nxt * kin.lever_j };
-                        touch[lk] = 1;
-                        dl += load.damping_loss;
-                        fl += load.friction_loss;
-                    }
-                }
-                (dl, fl)
-            })
-            .collect();
+        let losses: Vec<(f64, f64)> = if scatter {
+            // One thread: add each pair's force to both particles at once. Per particle
+            // this sums the pairs where it is second (ascending), then its own row:
+            // exactly the order of `gather`, so the result is bit-identical.
+            let (pos, vel, omega, radius, kind, inv_mass, inv_inertia) =
+                (&p.pos, &p.vel, &p.omega, &p.radius, &p.kind, &p.inv_mass, &p.inv_inertia);
+            let bodies = Bodies { pos, vel, omega, radius, kind, inv_mass, inv_inertia };
+            p.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+            p.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
+            p.coordination.iter_mut().for_each(|c| *c = 0);
+            let mut sums = Scatter { force: &mut p.force, torque: &mut p.torque, coordination: &mut p.coordination };
+            jobs.into_iter().map(|(i0, i1, o, t, s)| ctx.block(&bodies, i0, i1, o, t, s, Some(&mut sums))).collect()
+        } else {
+            let bodies = Bodies {
+                pos: &p.pos,
+                vel: &p.vel,
+                omega: &p.omega,
+                radius: &p.radius,
+                kind: &p.kind,
+                inv_mass: &p.inv_mass,
+                inv_inertia: &p.inv_inertia,
+            };
+            jobs.into_par_iter().map(|(i0, i1, o, t, s)| ctx.block(&bodies, i0, i1, o, t, s, None)).collect()
+        };
         if account {
             for (dl, fl) in losses {
                 self.damping_loss += dl;
                 self.friction_loss += fl;
             }
         }
-        self.gather();
+    }
+
+    /// All forces at the current state, without moving anything (set-up, restarts).
+    fn compute_forces(&mut self, account: bool) {
+        self.pair_forces(account);
+        self.provider_forces();
+        self.gather(None);
+    }
+
+    /// Forces of the providers (walls, bonds), into the external-force buffers.
+    fn provider_forces(&mut self) {
+        let n = self.particles.len();
+        if self.providers.is_empty() {
+            self.ext_force.clear();
+            self.ext_torque.clear();
+            return;
+        }
+        self.ext_force.clear();
+        self.ext_force.resize(n, Vec3::zeros());
+        self.ext_torque.clear();
+        self.ext_torque.resize(n, Vec3::zeros());
         let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt };
-        let (force, torque) = (&mut self.particles.force, &mut self.particles.torque);
-        // Providers read particles immutably and add into force/torque.
-        let mut f = std::mem::take(force);
-        let mut t = std::mem::take(torque);
         for prov in self.providers.iter_mut() {
-            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut f, &mut t) {
+            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut self.ext_force, &mut self.ext_torque) {
                 eprintln!("warning: provider {}: {e}", prov.name());
             }
         }
-        self.particles.force = f;
-        self.particles.torque = t;
     }
 
-    /// Sums pair forces per particle in a fixed order and adds gravity.
-    fn gather(&mut self) {
+    /// Sums pair forces per particle in a fixed order, adds gravity and the providers'
+    /// forces; with `kick = Some(dt / 2)` it also applies the second half kick and
+    /// returns the first particle (dense index) whose state is unstable.
+    fn gather(&mut self, kick: Option<f64>) -> Option<usize> {
+        let summed = self.threads == 1;
         let list = &self.search.list;
         let (touch, out, g) = (&self.touch, &self.pair_out, self.gravity);
+        let (ext_f, ext_t) = (&self.ext_force, &self.ext_torque);
+        let has_ext = !ext_f.is_empty();
+        let (dt, domain) = (self.dt, &self.domain);
         let p = &mut self.particles;
-        let mass = &p.mass;
-        p.force.par_chunks_mut(BLOCK).zip(p.torque.par_chunks_mut(BLOCK)).zip(p.coordination.par_chunks_mut(BLOCK)).enumerate().for_each(
-            |(b, ((fs, ts), cs))| {
-                for (o, ((f, t), c)) in fs.iter_mut().zip(ts.iter_mut()).zip(cs.iter_mut()).enumerate() {
+        let (mass, inv_mass, inv_inertia, radius, pos) = (&p.mass, &p.inv_mass, &p.inv_inertia, &p.radius, &p.pos);
+        let bad: Vec<Option<usize>> = p
+            .force
+            .par_chunks_mut(BLOCK)
+            .zip(p.torque.par_chunks_mut(BLOCK))
+            .zip(p.coordination.par_chunks_mut(BLOCK))
+            .zip(p.vel.par_chunks_mut(BLOCK))
+            .zip(p.omega.par_chunks_mut(BLOCK))
+            .enumerate()
+            .map(|(b, ((((fs, ts), cs), vs), ws))| {
+                let mut first_bad = None;
+                for o in 0..fs.len() {
                     let i = b * BLOCK + o;
-                    let mut fi = g * mass[i];
-                    let mut ti = Vec3::zeros();
-                    let mut ci = 0;
-                    for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
-                        if touch[k] != 0 {
-                            fi += out[k].f;
-                            ti += out[k].ti;
-                            ci += 1;
+                    let (mut fi, mut ti, mut ci) = (fs[o], ts[o], cs[o]);
+                    if !summed {
+                        // Same order as the one-thread scatter: pairs where i is second, then i's row.
+                        (fi, ti, ci) = (Vec3::zeros(), Vec3::zeros(), 0);
+                        for q in list.col_offsets[i] as usize..list.col_offsets[i + 1] as usize {
+                            let k = list.col_pairs[q] as usize;
+                            if touch[k] != 0 {
+                                fi -= out[k].f;
+                                ti += out[k].tj;
+                                ci += 1;
+                            }
+                        }
+                        for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
+                            if touch[k] != 0 {
+                                fi += out[k].f;
+                                ti += out[k].ti;
+                                ci += 1;
+                            }
                         }
                     }
-                    for q in list.col_offsets[i] as usize..list.col_offsets[i + 1] as usize {
-                        let k = list.col_pairs[q] as usize;
-                        if touch[k] != 0 {
-                            fi -= out[k].f;
-                            ti += out[k].tj;
-                            ci += 1;
+                    fi += g * mass[i];
+                    if has_ext {
+                        fi += ext_f[i];
+                        ti += ext_t[i];
+                    }
+                    fs[o] = fi;
+                    ts[o] = ti;
+                    cs[o] = ci;
+                    if let Some(half) = kick {
+                        vs[o] += fi * (inv_mass[i] * half);
+                        ws[o] += ti * (inv_inertia[i] * half);
+                        let (x, v, w) = (&pos[i], &vs[o], &ws[o]);
+                        let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
+                        if first_bad.is_none()
+                            && !(finite && v.norm_squared() * dt * dt <= 0.0625 * radius[i] * radius[i] && domain.contains(x))
+                        {
+                            first_bad = Some(i);
                         }
                     }
-                    *f = fi;
-                    *t = ti;
-                    *c = ci;
                 }
-            },
-        );
+                first_bad
+            })
+            .collect();
+        bad.into_iter().flatten().next()
     }
 
     /// Advances one time step.
@@ -598,54 +766,56 @@ impl Simulation {
 
     fn step_inner(&mut self) -> Result<(), RunError> {
         let (dt, half) = (self.dt, 0.5 * self.dt);
-        {
+        // First half kick and drift, checking on the way whether the skin is used up.
+        let moved_far = {
             let p = &mut self.particles;
             let (f, t, im, ii) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
-            p.pos.par_chunks_mut(BLOCK).zip(p.vel.par_chunks_mut(BLOCK)).zip(p.omega.par_chunks_mut(BLOCK)).enumerate().for_each(
-                |(b, ((xs, vs), ws))| {
+            let reference = &self.search.ref_pos;
+            let limit = 0.25 * self.search.skin * self.search.skin;
+            let complete = reference.len() == p.pos.len();
+            let far: Vec<bool> = p
+                .pos
+                .par_chunks_mut(BLOCK)
+                .zip(p.vel.par_chunks_mut(BLOCK))
+                .zip(p.omega.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(|(b, ((xs, vs), ws))| {
+                    let mut far = false;
                     for o in 0..xs.len() {
                         let i = b * BLOCK + o;
                         vs[o] += f[i] * (im[i] * half);
                         xs[o] += vs[o] * dt;
                         ws[o] += t[i] * (ii[i] * half);
+                        far |= !complete || (xs[o] - reference[i]).norm_squared() > limit;
                     }
-                },
-            );
-        }
-        if self.search.needs_rebuild(&self.particles.pos, &self.domain) {
+                    far
+                })
+                .collect();
+            far.into_iter().any(|x| x)
+        };
+        if moved_far {
             self.rebuild()?;
         }
-        self.compute_forces(true);
-        {
-            let p = &mut self.particles;
-            let (f, t, im, ii) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
-            p.vel.par_chunks_mut(BLOCK).zip(p.omega.par_chunks_mut(BLOCK)).enumerate().for_each(|(b, (vs, ws))| {
-                for o in 0..vs.len() {
-                    let i = b * BLOCK + o;
-                    vs[o] += f[i] * (im[i] * half);
-                    ws[o] += t[i] * (ii[i] * half);
-                }
-            });
-        }
+        self.pair_forces(true);
+        self.provider_forces();
+        let bad = self.gather(Some(half));
         self.step += 1;
         self.time += dt;
         let ctx = StepContext { step: self.step, time: self.time, dt };
         for prov in self.providers.iter_mut() {
             prov.after_step(&ctx, &self.particles)?;
         }
-        self.check_stability()
+        match bad {
+            None => Ok(()),
+            Some(i) => Err(self.instability(i)),
+        }
     }
 
-    /// Stops the run when a particle's state is not finite, it has left the domain, or
-    /// it moves more than a quarter of its radius per step.
-    fn check_stability(&self) -> Result<(), RunError> {
+    /// Describes why particle `i` (dense index) is unstable: its state is not finite,
+    /// it has left the domain, or it moves more than a quarter of its radius per step.
+    fn instability(&self, i: usize) -> RunError {
         let p = &self.particles;
         let (dt, domain) = (self.dt, &self.domain);
-        let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-            let (x, v, w) = (&p.pos[i], &p.vel[i], &p.omega[i]);
-            !(x.iter().chain(v.iter()).chain(w.iter()).all(|c| c.is_finite()) && domain.contains(x) && v.norm() * dt <= 0.25 * p.radius[i])
-        });
-        let Some(i) = bad else { return Ok(()) };
         let (x, v) = (&p.pos[i], &p.vel[i]);
         let (what, cause) = if !x.iter().chain(v.iter()).chain(p.omega[i].iter()).all(|c| c.is_finite()) {
             (
@@ -667,7 +837,7 @@ impl Simulation {
                 ),
             )
         };
-        Err(RunError::Unstable { step: self.step, time: self.time, particle: p.id[i], what, cause })
+        RunError::Unstable { step: self.step, time: self.time, particle: p.id[i], what, cause }
     }
 
     /// The energy budget now.
@@ -834,10 +1004,10 @@ impl Simulation {
         let started = std::time::Instant::now();
         let first_step = self.step;
         pool.install(|| {
-            if let Some(d) = &dir {
-                if self.step == 0 || self.series.is_none() {
-                    self.write_frame(d)?;
-                }
+            if let Some(d) = &dir
+                && (self.step == 0 || self.series.is_none())
+            {
+                self.write_frame(d)?;
             }
             while self.step < total {
                 if let Err(e) = self.step_inner() {
@@ -848,10 +1018,10 @@ impl Simulation {
                 }
                 progress(self);
                 if let Some(d) = &dir {
-                    if (out.every > 0 && self.step % out.every == 0) || self.step == total {
+                    if (out.every > 0 && self.step.is_multiple_of(out.every)) || self.step == total {
                         self.write_frame(d)?;
                     }
-                    if out.checkpoint_every > 0 && self.step % out.checkpoint_every == 0 {
+                    if out.checkpoint_every > 0 && self.step.is_multiple_of(out.checkpoint_every) {
                         self.save_checkpoint(&d.join("checkpoint.json"))?;
                     }
                 }
@@ -918,9 +1088,7 @@ impl Simulation {
         self.friction_loss = c.friction_loss;
         let n = self.particles.len();
         self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
-        let npairs = self.search.list.len();
-        self.touch = vec![0; npairs];
-        self.pair_out = vec![PairOut::default(); npairs];
+        self.reset_pair_buffers();
         if let (Some((frames, entries)), Some(dir)) = (c.series, self.scene.output.dir.as_ref()) {
             self.series = Some(FrameSeries::resume(Path::new(dir), &self.scene.output.prefix, frames, entries));
         }

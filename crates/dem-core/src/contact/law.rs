@@ -214,7 +214,7 @@ impl ContactLaw {
 
     /// Runs the pipeline for one contact; `state` is the contact's history
     /// (`state_len()` slots), reset to zero when the contact is not active.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&self, k: &ContactKinematics, state: &mut [f64]) -> ContactLoad {
         let mut load = ContactLoad::default();
         if let Some(f) = &self.fast {

@@ -41,13 +41,16 @@ impl ContactEffect for Epsd2Rolling {
         }
         let w = k.omega_rel - k.normal * k.normal.dot(&k.omega_rel);
         let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
+        let spring_before = if kr > 0.0 { 0.5 * old / kr } else { 0.0 };
         m -= w * (kr * k.dt);
         let cap = self.rolling_friction * k.r_eff * load.friction_load();
         let m2 = m.norm_squared();
         if m2 > cap * cap {
-            let trial = if kr > 0.0 { 0.5 * m2 / kr } else { 0.0 };
-            m *= cap / m2.sqrt();
-            load.friction_loss += (trial - if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 }).max(0.0);
+            // Fully mobilised: the work of the relative rolling (-M.w dt) that the spring
+            // does not keep is lost to rolling friction.
+            m *= if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
+            let spring_after = if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 };
+            load.friction_loss += (spring_before - m.dot(&w) * k.dt - spring_after).max(0.0);
         }
         state[0] = m.x;
         state[1] = m.y;

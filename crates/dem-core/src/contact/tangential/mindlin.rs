@@ -54,19 +54,21 @@ impl ContactEffect for MindlinTangential {
                 s *= (old / new).sqrt();
             }
         }
-        s += k.v_t * k.dt;
         let stiffness = 8.0 * self.g_eff * (k.r_eff * k.overlap.max(0.0)).sqrt();
+        let spring_before = 0.5 * stiffness * old;
+        s += k.v_t * k.dt;
         load.tangential_stiffness = stiffness;
         let damping = self.prefactor * (stiffness * k.m_eff).sqrt();
         let mut f = -s * stiffness - k.v_t * damping;
         let cap = self.friction * load.friction_load();
         let f2 = f.norm_squared();
         if f2 > cap * cap {
-            // Sliding: scale onto the Coulomb cone and let the spring carry it.
-            let trial_energy = 0.5 * stiffness * s.norm_squared();
-            f *= cap / f2.sqrt();
+            // Sliding: scale onto the Coulomb cone and let the spring carry it. What the
+            // relative motion put in (-F.v dt) and the spring did not keep is lost to friction.
+            f *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
             s = if stiffness > 0.0 { -f / stiffness } else { Vec3::zeros() };
-            load.friction_loss += (trial_energy - 0.5 * stiffness * s.norm_squared()).max(0.0);
+            let spring_after = 0.5 * stiffness * s.norm_squared();
+            load.friction_loss += (spring_before - f.dot(&k.v_t) * k.dt - spring_after).max(0.0);
         } else {
             load.damping_loss += damping * k.v_t.norm_squared() * k.dt;
         }

@@ -1,0 +1,138 @@
+//! Scenes of the benchmark cases, shared by benches, examples and tests.
+
+use crate::scene::Scene;
+
+/// The settled-bed benchmark (`shared/reference/liggghts-bed`): `nx` x `nx` x `nz`
+/// spheres of radius 0.95 mm on a simple-cubic lattice (spacing 2.1 mm, jitter
+/// +-50 um), straw material of the study's Table 1 (E = 8.76 MPa, nu = 0.27,
+/// rho = 1647 kg/m^3, e = 0.437, mu = 0.579, EPSD2 mu_r = 0.00192).
+///
+/// Until walls exist, the box has periodic sides and a floor of frozen spheres of the
+/// same material (one lattice layer at z = 0) instead of the LIGGGHTS deck's five
+/// planes. `nx = 27, nz = 28` is the 20,412-particle case.
+pub fn settled_bed(nx: u32, nz: u32, dt: f64) -> Scene {
+    let sp = 0.0021;
+    let half = (nx as f64 + 1.0) * sp / 2.0 + 0.0001;
+    let height = (nz as f64 + 3.0) * sp;
+    let text = format!(
+        r#"
+gravity = [0.0, 0.0, -9.81]
+[domain]
+lo = [{lo}, {lo}, -0.002]
+hi = [{hi}, {hi}, {height}]
+periodic = [true, true, false]
+[run]
+dt = {dt:e}
+skin = 0.0002
+[[material]]
+name = "straw"
+youngs_modulus = 8.76e6
+poisson = 0.27
+density = 1647.0
+[[particle_type]]
+name = "straw"
+material = "straw"
+[[particle_type]]
+name = "floor"
+material = "straw"
+[[interaction]]
+materials = ["straw", "straw"]
+restitution = 0.437
+static_friction = 0.579
+rolling_friction = 0.00192
+[contact.default]
+normal = {{ model = "hertz" }}
+damping = {{ model = "restitution" }}
+tangential = {{ model = "mindlin" }}
+rolling = {{ model = "epsd2" }}
+[[particles]]
+kind = "lattice"
+type = "floor"
+radius = 0.00095
+origin = [{fo}, {fo}, 0.0]
+spacing = {fsp}
+counts = [{nf}, {nf}, 1]
+frozen = true
+[[particles]]
+kind = "lattice"
+type = "straw"
+radius = 0.00095
+origin = [{xl}, {xl}, {zl}]
+spacing = {sp}
+counts = [{nx}, {nx}, {nz}]
+jitter = 0.00005
+seed = 15485863
+"#,
+        lo = -half,
+        hi = half,
+        height = height,
+        dt = dt,
+        nf = ((2.0 * half) / 0.0019).floor() as u32,
+        fsp = 2.0 * half / ((2.0 * half) / 0.0019).floor(),
+        fo = -half + 0.5 * (2.0 * half / ((2.0 * half) / 0.0019).floor()),
+        xl = -(nx as f64 - 1.0) * sp / 2.0,
+        zl = sp,
+        sp = sp,
+        nx = nx,
+        nz = nz,
+    );
+    Scene::from_toml(&text).expect("the bed scene is valid")
+}
+
+/// Copies of a settled periodic bed side by side: `tiles` x `tiles` copies of the
+/// particles of `sim` (which must have periodic x and y sides) in a box `tiles` times
+/// wider. Because the sides are periodic, the copies fit together as one settled bed
+/// (contact histories start from zero). 7 x 7 copies of the 20k bed give ~1 million.
+pub fn tiled_bed(sim: &crate::Simulation, tiles: u32) -> Scene {
+    use crate::scene::ParticleSource;
+    let mut scene = sim.scene().clone();
+    let d = *sim.domain();
+    let (lx, ly) = (d.length(0), d.length(1));
+    scene.domain.hi[0] = d.lo[0] + lx * tiles as f64;
+    scene.domain.hi[1] = d.lo[1] + ly * tiles as f64;
+    let p = sim.particles();
+    let mut sources = Vec::new();
+    for (t, ty) in scene.particle_types.iter().enumerate() {
+        for frozen in [false, true] {
+            let mut positions = Vec::new();
+            let mut radius = 0.0;
+            for i in 0..p.len() {
+                if p.kind[i] as usize != t || p.is_frozen(i) != frozen {
+                    continue;
+                }
+                radius = p.radius[i];
+                let mut x = p.pos[i];
+                d.wrap(&mut x);
+                for a in 0..tiles {
+                    for b in 0..tiles {
+                        positions.push([x.x + lx * a as f64, x.y + ly * b as f64, x.z]);
+                    }
+                }
+            }
+            if !positions.is_empty() {
+                sources.push(ParticleSource::List { kind: ty.name.clone(), radius, positions, velocities: Vec::new(), frozen });
+            }
+        }
+    }
+    scene.particles = sources;
+    scene
+}
+
+/// The settled 20k bed: settles it (30,000 steps at dt = 1e-5 s, as the LIGGGHTS
+/// deck) the first time and caches the checkpoint in `cache_dir`; later calls load it.
+/// The returned simulation runs at dt = 2e-6 s on `threads` threads.
+pub fn settled_bed_cached(cache_dir: &std::path::Path, threads: usize) -> crate::Simulation {
+    let registry = crate::EffectRegistry::with_core();
+    let mut scene = settled_bed(27, 28, 1e-5);
+    scene.run.threads = threads;
+    let mut sim = crate::Simulation::from_scene(&scene, &registry).expect("bed scene");
+    let cache = cache_dir.join("settled_bed_27x27x28.json");
+    if sim.restore_checkpoint(&cache).is_err() {
+        eprintln!("settling the 20k bed once (30,000 steps); cached in {}", cache.display());
+        sim.run_steps(30_000).expect("the bed settles");
+        std::fs::create_dir_all(cache_dir).expect("cache dir");
+        sim.save_checkpoint(&cache).expect("cache the settled bed");
+    }
+    sim.set_dt(2e-6).expect("2e-6 s is below the limit");
+    sim
+}
