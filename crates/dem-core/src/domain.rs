@@ -63,6 +63,31 @@ impl Domain {
         }
     }
 
+    /// The image code of a pair: which multiple of the box length (-1, 0, +1 per axis)
+    /// turned the raw separation `raw` into the minimum image `imaged`.
+    #[inline]
+    pub fn image_code(&self, raw: &Vec3, imaged: &Vec3) -> u8 {
+        let mut code = 0u8;
+        for a in (0..3).rev() {
+            let shift = if self.periodic[a] { ((imaged[a] - raw[a]) / self.length(a)).round() as i8 } else { 0 };
+            code = code * 3 + (shift + 1) as u8;
+        }
+        code
+    }
+
+    /// The shift that image code `code` adds to a raw separation (see [`image_code`](Self::image_code)).
+    pub fn image_shifts(&self) -> [Vec3; 27] {
+        let mut t = [Vec3::zeros(); 27];
+        for (code, s) in t.iter_mut().enumerate() {
+            let mut c = code;
+            for a in 0..3 {
+                s[a] = ((c % 3) as f64 - 1.0) * self.length(a);
+                c /= 3;
+            }
+        }
+        t
+    }
+
     /// Maps `x` back into the box along periodic axes.
     #[inline]
     pub fn wrap(&self, x: &mut Vec3) {

@@ -66,6 +66,11 @@ pub struct PairList {
     pub col_offsets: Vec<u32>,
     /// Pair indices by second particle.
     pub col_pairs: Vec<u32>,
+    /// Periodic image of each pair (empty without periodic axes): x_i - x_j +
+    /// `Domain::image_shift(images[k])` is the pair's shortest separation. Positions are
+    /// wrapped only at builds, so the image found at a build stays right until the next.
+    #[serde(default)]
+    pub images: Vec<u8>,
 }
 
 impl PairList {
@@ -77,6 +82,21 @@ impl PairList {
     /// True when there are no pairs.
     pub fn is_empty(&self) -> bool {
         self.neighbours.is_empty()
+    }
+
+    /// Recomputes the periodic image of every pair from the positions (for lists
+    /// restored from checkpoints written before images were stored).
+    pub fn recompute_images(&mut self, domain: &Domain, pos: &[Vec3]) {
+        self.images.clear();
+        if !domain.any_periodic() {
+            return;
+        }
+        for (i, &j) in self.firsts().iter().zip(&self.neighbours) {
+            let raw = pos[*i as usize] - pos[j as usize];
+            let mut d = raw;
+            domain.minimum_image(&mut d);
+            self.images.push(domain.image_code(&raw, &d));
+        }
     }
 
     /// First particle of every pair (expanded from the rows).
@@ -184,11 +204,11 @@ impl NeighbourSearch {
         let extra = self.reach + self.skin;
         let dims = grid.dims;
         let periodic = domain.any_periodic();
-        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+        let rows: Vec<(Vec<u32>, Vec<(u32, u8)>)> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
                 let mut lens = Vec::with_capacity(BLOCK);
-                let mut nb = Vec::with_capacity(BLOCK * 8);
+                let mut nb: Vec<(u32, u8)> = Vec::with_capacity(BLOCK * 8);
                 let mut cells = [0usize; 27];
                 for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                     let before = nb.len();
@@ -230,13 +250,14 @@ impl NeighbourSearch {
                             if j <= i || (frozen[i] && frozen[j]) {
                                 continue;
                             }
-                            let mut d = pos[i] - pos[j];
+                            let raw = pos[i] - pos[j];
+                            let mut d = raw;
                             if periodic {
                                 domain.minimum_image(&mut d);
                             }
                             let cut = radius[i] + radius[j] + extra;
                             if d.norm_squared() < cut * cut {
-                                nb.push(j as u32);
+                                nb.push((j as u32, domain.image_code(&raw, &d)));
                             }
                         }
                     }
@@ -251,12 +272,16 @@ impl NeighbourSearch {
         list.offsets.reserve(n + 1);
         list.offsets.push(0);
         list.neighbours.clear();
+        list.images.clear();
         for (lens, nb) in &rows {
             for &l in lens {
                 let last = *list.offsets.last().unwrap();
                 list.offsets.push(last + l);
             }
-            list.neighbours.extend_from_slice(nb);
+            list.neighbours.extend(nb.iter().map(|p| p.0));
+            if periodic {
+                list.images.extend(nb.iter().map(|p| p.1));
+            }
         }
         // Transpose: pairs by second particle, ascending pair index.
         list.col_offsets.clear();

@@ -55,11 +55,12 @@ struct Scatter<'a> {
 struct PairContext<'a> {
     offsets: &'a [u32],
     neighbours: &'a [u32],
+    images: &'a [u8],
+    shifts: [Vec3; 27],
     laws: &'a [ContactLaw],
     law_index: &'a [u16],
     ntypes: usize,
     stride: usize,
-    domain: Domain,
     periodic: bool,
     dt: f64,
     /// Largest reach of any law [m].
@@ -92,7 +93,7 @@ impl PairContext<'_> {
                 let lk = k - base;
                 let mut d = xi - p.pos[j];
                 if self.periodic {
-                    self.domain.minimum_image(&mut d);
+                    d += self.shifts[self.images[k] as usize];
                 }
                 let d2 = d.norm_squared();
                 let rj = p.radius[j];
@@ -594,11 +595,12 @@ impl Simulation {
         let ctx = PairContext {
             offsets: &search.list.offsets,
             neighbours: &search.list.neighbours,
+            images: &search.list.images,
+            shifts: domain.image_shifts(),
             laws,
             law_index,
             ntypes: *ntypes,
             stride: *stride,
-            domain: *domain,
             periodic: domain.any_periodic(),
             dt: *dt,
             reach: search.reach,
@@ -1083,6 +1085,9 @@ impl Simulation {
         self.dt = c.dt;
         self.particles = c.particles;
         self.search = c.search;
+        if self.domain.any_periodic() && self.search.list.images.len() != self.search.list.len() {
+            self.search.list.recompute_images(&self.domain, &self.particles.pos);
+        }
         self.state = c.state;
         self.damping_loss = c.damping_loss;
         self.friction_loss = c.friction_loss;
