@@ -48,6 +48,10 @@ impl GlassPair {
             v_n,
             v_t,
             omega_rel,
+            // One velocity for both: kernel tests see no prediction.
+            v_n_pred: v_n,
+            v_t_pred: v_t,
+            omega_rel_pred: omega_rel,
             dt,
         }
     }
@@ -363,6 +367,9 @@ proptest! {
                 v_n: vn,
                 v_t: v - normal * normal.dot(&v),
                 omega_rel: Vec3::new(wx, wy, wz),
+                v_n_pred: vn,
+                v_t_pred: v - normal * normal.dot(&v),
+                omega_rel_pred: Vec3::new(wx, wy, wz),
                 dt: 1e-7,
             };
             let la = fast.evaluate(&kin, &mut sa);

@@ -209,17 +209,24 @@ fn restitution_independent_of_impact_speed() {
 }
 
 #[test]
-#[ignore = "dem-core: the damping force uses the half-step velocity, so e_out - e_in is O(dt): 2.4e-2 (e = 0.1), 2.3e-3 (0.5) at 100 steps"]
+#[ignore = "dem-core: e_out - e_in is 8.0e-4 relative for e = 0.1 at 100 steps per contact (velocity Verlet with the damping on predicted velocities); HM-4 asks 1e-4"]
 fn hm4_restitution_exact_at_100_steps_per_contact() {
     // HM-4 (reference 0 and 1.6): "e_out = e_in (tol ~1e-4 at ~100 steps per contact)".
-    // Observed with velocity Verlet: relative error 2.4e-2 / 7.9e-3 / 2.2e-3 / 8.0e-4 for
-    // e = 0.1 at 100 / 300 / 1000 / 3000 steps (first order), 2.3e-3 / 8.1e-4 / 2.1e-4 /
-    // 7.6e-5 for e = 0.5.
+    // With the half-step velocity in the dashpot (LIGGGHTS) the error was first order:
+    // 2.4e-2 (e = 0.1) and 2.3e-3 (e = 0.5) at 100 steps. dem-core now evaluates dashpots
+    // with the velocity predicted at the force time; the errors are printed below.
+    let mut worst: f64 = 0.0;
     for e in [0.1, 0.5, 0.9] {
-        let case = HeadOn { steps_per_contact: 100.0, ..HeadOn::equal(AL_OXIDE, 0.0025, 3.9, e) };
-        let e_out = case.run().restitution();
-        assert!(rel_err(e_out, e) < 1e-4, "HM-4: e_out = e_in = {e} within 1e-4 at 100 steps per contact, got {e_out}");
+        for steps in [100.0, 300.0] {
+            let case = HeadOn { steps_per_contact: steps, ..HeadOn::equal(AL_OXIDE, 0.0025, 3.9, e) };
+            let e_out = case.run().restitution();
+            eprintln!("e_in {e}, {steps} steps per contact: e_out {e_out}, relative error {:.2e}", rel_err(e_out, e));
+            if steps == 100.0 {
+                worst = worst.max(rel_err(e_out, e));
+            }
+        }
     }
+    assert!(worst < 1e-4, "HM-4: e_out = e_in within 1e-4 at 100 steps per contact, worst {worst:e}");
 }
 
 #[test]

@@ -19,6 +19,9 @@ pub const BLOCK: usize = 512;
 /// Most cells a grid may have; beyond it cells are enlarged.
 const MAX_CELLS: usize = 1 << 26;
 
+/// One block's row lengths and (neighbour, periodic image) entries.
+type BlockRows = (Vec<u32>, Vec<(u32, u8)>);
+
 /// A linked-cell grid over the domain, with particles sorted by cell.
 #[derive(Clone, Debug)]
 pub struct CellGrid {
@@ -204,7 +207,7 @@ impl NeighbourSearch {
         let extra = self.reach + self.skin;
         let dims = grid.dims;
         let periodic = domain.any_periodic();
-        let rows: Vec<(Vec<u32>, Vec<(u32, u8)>)> = (0..n.div_ceil(BLOCK))
+        let rows: Vec<BlockRows> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
                 let mut lens = Vec::with_capacity(BLOCK);

@@ -38,6 +38,8 @@ struct Bodies<'a> {
     pos: &'a [Vec3],
     vel: &'a [Vec3],
     omega: &'a [Vec3],
+    vel_pred: &'a [Vec3],
+    omega_pred: &'a [Vec3],
     radius: &'a [f64],
     kind: &'a [u16],
     inv_mass: &'a [f64],
@@ -119,7 +121,8 @@ impl PairContext<'_> {
                 let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
                 let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
                 let kin =
-                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt);
+                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)
+                        .with_prediction([&p.vel_pred[i], &p.vel_pred[j], &p.omega_pred[i], &p.omega_pred[j]]);
                 let load = law.evaluate(&kin, st);
                 if !load.active {
                     touch[lk] = 0;
@@ -232,6 +235,8 @@ pub struct Simulation {
     pair_out: Vec<PairOut>,
     ext_force: Vec<Vec3>,
     ext_torque: Vec<Vec3>,
+    vel_pred: Vec<Vec3>,
+    omega_pred: Vec<Vec3>,
     damping_loss: f64,
     friction_loss: f64,
     limit: TimeStepLimit,
@@ -370,6 +375,8 @@ impl Simulation {
             pair_out: Vec::new(),
             ext_force: Vec::new(),
             ext_torque: Vec::new(),
+            vel_pred: Vec::new(),
+            omega_pred: Vec::new(),
             damping_loss: 0.0,
             friction_loss: 0.0,
             limit,
@@ -551,6 +558,10 @@ impl Simulation {
         let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
         let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
         self.particles.permute(&order);
+        if self.vel_pred.len() == n {
+            self.vel_pred = order.iter().map(|&o| self.vel_pred[o as usize]).collect();
+            self.omega_pred = order.iter().map(|&o| self.omega_pred[o as usize]).collect();
+        }
         for p in self.providers.iter_mut() {
             p.on_reorder(&order, &self.particles);
         }
@@ -591,7 +602,27 @@ impl Simulation {
     fn pair_forces(&mut self, account: bool) {
         let n = self.particles.len();
         let scatter = self.threads == 1;
-        let Simulation { particles: p, search, laws, law_index, ntypes, stride, state, touch, pair_out, domain, dt, .. } = self;
+        if self.vel_pred.len() != n {
+            // Set-up or restart: no prediction yet, the current velocities stand in.
+            self.vel_pred.clone_from(&self.particles.vel);
+            self.omega_pred.clone_from(&self.particles.omega);
+        }
+        let Simulation {
+            particles: p,
+            search,
+            laws,
+            law_index,
+            ntypes,
+            stride,
+            state,
+            touch,
+            pair_out,
+            domain,
+            dt,
+            vel_pred,
+            omega_pred,
+            ..
+        } = self;
         let ctx = PairContext {
             offsets: &search.list.offsets,
             neighbours: &search.list.neighbours,
@@ -626,7 +657,7 @@ impl Simulation {
             // exactly the order of `gather`, so the result is bit-identical.
             let (pos, vel, omega, radius, kind, inv_mass, inv_inertia) =
                 (&p.pos, &p.vel, &p.omega, &p.radius, &p.kind, &p.inv_mass, &p.inv_inertia);
-            let bodies = Bodies { pos, vel, omega, radius, kind, inv_mass, inv_inertia };
+            let bodies = Bodies { pos, vel, omega, vel_pred, omega_pred, radius, kind, inv_mass, inv_inertia };
             p.force.iter_mut().for_each(|f| *f = Vec3::zeros());
             p.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
             p.coordination.iter_mut().for_each(|c| *c = 0);
@@ -637,6 +668,8 @@ impl Simulation {
                 pos: &p.pos,
                 vel: &p.vel,
                 omega: &p.omega,
+                vel_pred,
+                omega_pred,
                 radius: &p.radius,
                 kind: &p.kind,
                 inv_mass: &p.inv_mass,
@@ -775,19 +808,30 @@ impl Simulation {
             let reference = &self.search.ref_pos;
             let limit = 0.25 * self.search.skin * self.search.skin;
             let complete = reference.len() == p.pos.len();
+            let n = p.pos.len();
+            self.vel_pred.resize(n, Vec3::zeros());
+            self.omega_pred.resize(n, Vec3::zeros());
             let far: Vec<bool> = p
                 .pos
                 .par_chunks_mut(BLOCK)
                 .zip(p.vel.par_chunks_mut(BLOCK))
                 .zip(p.omega.par_chunks_mut(BLOCK))
+                .zip(self.vel_pred.par_chunks_mut(BLOCK))
+                .zip(self.omega_pred.par_chunks_mut(BLOCK))
                 .enumerate()
-                .map(|(b, ((xs, vs), ws))| {
+                .map(|(b, ((((xs, vs), ws), vps), wps))| {
                     let mut far = false;
                     for o in 0..xs.len() {
                         let i = b * BLOCK + o;
-                        vs[o] += f[i] * (im[i] * half);
+                        let dv = f[i] * (im[i] * half);
+                        let dw = t[i] * (ii[i] * half);
+                        vs[o] += dv;
                         xs[o] += vs[o] * dt;
-                        ws[o] += t[i] * (ii[i] * half);
+                        ws[o] += dw;
+                        // Velocities predicted at the force time t + dt (second order), for
+                        // the velocity-dependent forces (dashpots, spring increments).
+                        vps[o] = vs[o] + dv;
+                        wps[o] = ws[o] + dw;
                         far |= !complete || (xs[o] - reference[i]).norm_squared() > limit;
                     }
                     far
@@ -1005,6 +1049,7 @@ impl Simulation {
         let pool = self.pool.clone();
         let started = std::time::Instant::now();
         let first_step = self.step;
+        let energy_start = self.energy();
         pool.install(|| {
             if let Some(d) = &dir
                 && (self.step == 0 || self.series.is_none())
@@ -1038,6 +1083,7 @@ impl Simulation {
             seconds,
             particle_steps_per_second: (steps as f64 * self.particles.len() as f64) / seconds.max(1e-12),
             pvd: self.pvd_path().map(Path::to_path_buf),
+            energy_start,
             energy: self.energy(),
             neighbour_builds: self.search.builds,
         })
@@ -1080,6 +1126,8 @@ impl Simulation {
         for (p, s) in self.providers.iter_mut().zip(&c.providers) {
             p.restore(s).map_err(|m| err(format!("provider {}: {m}", p.name())))?;
         }
+        self.vel_pred.clear();
+        self.omega_pred.clear();
         self.time = c.time;
         self.step = c.step;
         self.dt = c.dt;
@@ -1143,6 +1191,8 @@ pub struct RunSummary {
     pub particle_steps_per_second: f64,
     /// The `.pvd` index, if output was written.
     pub pvd: Option<PathBuf>,
+    /// Energy budget at the start of the run.
+    pub energy_start: EnergyBudget,
     /// Energy budget at the end.
     pub energy: EnergyBudget,
     /// Pair-list builds so far.

@@ -30,6 +30,16 @@ pub struct ContactKinematics {
     pub v_t: Vec3,
     /// Relative angular velocity omega_i - omega_j [rad/s].
     pub omega_rel: Vec3,
+    /// Relative normal velocity predicted at the force time t + dt [m/s]. The engine
+    /// integrates with velocity Verlet, whose velocities at force time are half a step
+    /// old; `v_n`, `v_t` and `omega_rel` are those half-step values (they move the
+    /// particles, so spring increments use them), while dashpots and the work booked
+    /// in the energy budget use these predictions (second order instead of first).
+    pub v_n_pred: f64,
+    /// Tangential relative velocity at the contact point predicted at t + dt [m/s].
+    pub v_t_pred: Vec3,
+    /// Relative angular velocity predicted at t + dt [rad/s].
+    pub omega_rel_pred: Vec3,
     /// Time step [s].
     pub dt: f64,
 }
@@ -58,6 +68,8 @@ impl ContactKinematics {
         let lever_j = r_j - 0.5 * overlap;
         let v_rel = v_i - v_j - (w_i * lever_i + w_j * lever_j).cross(&normal);
         let v_n = v_rel.dot(&normal);
+        let v_t = v_rel - normal * v_n;
+        let omega_rel = w_i - w_j;
         ContactKinematics {
             normal,
             overlap,
@@ -67,10 +79,25 @@ impl ContactKinematics {
             lever_i,
             lever_j,
             v_n,
-            v_t: v_rel - normal * v_n,
-            omega_rel: w_i - w_j,
+            v_t,
+            omega_rel,
+            v_n_pred: v_n,
+            v_t_pred: v_t,
+            omega_rel_pred: omega_rel,
             dt,
         }
+    }
+
+    /// As [`between`](Self::between), with the velocities `pred` = (v_i, v_j, w_i, w_j)
+    /// predicted at the force time for the velocity-dependent forces.
+    #[inline(always)]
+    pub fn with_prediction(mut self, pred: [&Vec3; 4]) -> Self {
+        let [v_i, v_j, w_i, w_j] = pred;
+        let v_rel = v_i - v_j - (w_i * self.lever_i + w_j * self.lever_j).cross(&self.normal);
+        self.v_n_pred = v_rel.dot(&self.normal);
+        self.v_t_pred = v_rel - self.normal * self.v_n_pred;
+        self.omega_rel_pred = w_i - w_j;
+        self
     }
 
     /// Kinematics of a particle against a wall whose surface point nearest the centre
@@ -94,6 +121,8 @@ impl ContactKinematics {
         let lever_i = r_i - overlap;
         let v_rel = v_i - v_wall - (w_i * lever_i).cross(&normal);
         let v_n = v_rel.dot(&normal);
+        let v_t = v_rel - normal * v_n;
+        let omega_rel = w_i - w_wall;
         ContactKinematics {
             normal,
             overlap,
@@ -103,8 +132,11 @@ impl ContactKinematics {
             lever_i,
             lever_j: 0.0,
             v_n,
-            v_t: v_rel - normal * v_n,
-            omega_rel: w_i - w_wall,
+            v_t,
+            omega_rel,
+            v_n_pred: v_n,
+            v_t_pred: v_t,
+            omega_rel_pred: omega_rel,
             dt,
         }
     }

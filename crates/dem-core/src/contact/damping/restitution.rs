@@ -45,12 +45,12 @@ impl ContactEffect for RestitutionDamping {
             return;
         }
         let c = self.prefactor * (load.normal_stiffness * k.m_eff).sqrt();
-        let mut f = -c * k.v_n;
+        let mut f = -c * k.v_n_pred;
         if self.limit_force && load.normal_elastic + f < 0.0 {
             f = -load.normal_elastic;
         }
         load.normal_damping = f;
-        load.damping_loss -= f * k.v_n * k.dt;
+        load.damping_loss -= f * k.v_n_pred * k.dt;
     }
 }
 

@@ -50,7 +50,8 @@ impl ContactEffect for Epsd2Rolling {
             // does not keep is lost to rolling friction.
             m *= if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
             let spring_after = if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 };
-            load.friction_loss += (spring_before - m.dot(&w) * k.dt - spring_after).max(0.0);
+            let w_pred = k.omega_rel_pred - k.normal * k.normal.dot(&k.omega_rel_pred);
+            load.friction_loss += (spring_before - m.dot(&w_pred) * k.dt - spring_after).max(0.0);
         }
         state[0] = m.x;
         state[1] = m.y;

@@ -56,22 +56,34 @@ impl ContactEffect for MindlinTangential {
         }
         let stiffness = 8.0 * self.g_eff * (k.r_eff * k.overlap.max(0.0)).sqrt();
         let spring_before = 0.5 * stiffness * old;
+        // The total-form spring changes its energy when S_t follows the overlap, with no
+        // work done (Mindlin in the EDEM/LIGGGHTS form is not conservative); that exchange,
+        // 1/2 (S_t,old - S_t) |delta_t|^2 with the overlap of the last step, is booked here
+        // so the budget balances (negative while loading).
+        if old > 0.0 {
+            let overlap_before = (k.overlap + k.v_n * k.dt).max(0.0);
+            let stiffness_before = 8.0 * self.g_eff * (k.r_eff * overlap_before).sqrt();
+            load.friction_loss += 0.5 * (stiffness_before - stiffness) * old;
+        }
         s += k.v_t * k.dt;
         load.tangential_stiffness = stiffness;
         let damping = self.prefactor * (stiffness * k.m_eff).sqrt();
-        let mut f = -s * stiffness - k.v_t * damping;
+        let mut f = -s * stiffness - k.v_t_pred * damping;
         let cap = self.friction * load.friction_load();
         let f2 = f.norm_squared();
         if f2 > cap * cap {
-            // Sliding: scale onto the Coulomb cone and let the spring carry it. What the
-            // relative motion put in (-F.v dt) and the spring did not keep is lost to friction.
+            // Sliding: scale onto the Coulomb cone and let the spring carry it (no dashpot).
             f *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
             s = if stiffness > 0.0 { -f / stiffness } else { Vec3::zeros() };
-            let spring_after = 0.5 * stiffness * s.norm_squared();
-            load.friction_loss += (spring_before - f.dot(&k.v_t) * k.dt - spring_after).max(0.0);
         } else {
-            load.damping_loss += damping * k.v_t.norm_squared() * k.dt;
+            load.damping_loss += damping * k.v_t_pred.norm_squared() * k.dt;
         }
+        // What the relative motion put in (-F.v dt) and the spring did not keep is lost:
+        // to sliding friction, to the dashpot (booked above) and, while sticking, the
+        // 1/2 S_t |v_t dt|^2 the explicit spring update gives away each step.
+        let spring_after = 0.5 * stiffness * s.norm_squared();
+        let dashpot = if f2 > cap * cap { 0.0 } else { damping * k.v_t_pred.norm_squared() * k.dt };
+        load.friction_loss += spring_before - f.dot(&k.v_t_pred) * k.dt - spring_after - dashpot;
         state[0] = s.x;
         state[1] = s.y;
         state[2] = s.z;
