@@ -1,2 +1,36 @@
-//! JKR cohesion (surface energy) as a dem-core contact effect. Filled by its own issue.
+//! # dem-jkr
+//!
+//! Cohesion for `dem-core` contact laws, added without touching dem-core: register the
+//! effects, then name them in a scene's cohesion stage.
+//!
+//! - `jkr`: the JKR theory (Johnson, Kendall and Roberts 1971) in the hysteretic form of
+//!   EDEM's "Hertz-Mindlin with JKR" V2 and of Eidevag et al. (2019): the contact forms
+//!   on touch, follows the JKR force-overlap curve and stays attached across a gap until
+//!   the classical separation overlap.
+//! - `sjkr`: LIGGGHTS' simplified JKR, a cohesion energy density times the contact
+//!   area, acting only while the spheres overlap: a cheaper, interchangeable model.
+//!
+//! ```
+//! use dem_core::{EffectRegistry, LawSpec, Material, Interaction, PairProperties, ContactLaw};
+//! use dem_core::contact::EffectSpec;
+//! let mut registry = EffectRegistry::with_core();
+//! dem_jkr::register(&mut registry);
+//! let law = LawSpec { cohesion: Some(EffectSpec::new("jkr").with("surface_energy", 0.1)), ..LawSpec::default() };
+//! let m = Material::from_youngs("soft", 1e7, 0.3, 2500.0);
+//! let pair = PairProperties::new(&m, &m, &Interaction::new("soft", "soft", 1.0, 0.0, 0.0), false);
+//! let law = ContactLaw::build(&law, &pair, &registry, "contact.default").unwrap();
+//! assert!(law.reach(0.5e-3) > 0.0); // acts across a gap, so the neighbour search reaches further
+//! ```
 #![warn(missing_docs)]
+
+pub mod jkr;
+pub mod sjkr;
+
+pub use jkr::JkrCohesion;
+pub use sjkr::SjkrCohesion;
+
+/// Registers `jkr` and `sjkr`.
+pub fn register(r: &mut dem_core::EffectRegistry) {
+    r.add::<JkrCohesion>();
+    r.add::<SjkrCohesion>();
+}
