@@ -46,8 +46,11 @@ enum Command {
     Effects,
 }
 
+/// Every effect of the workspace, by keyword.
 fn registry() -> EffectRegistry {
-    EffectRegistry::with_core()
+    let mut r = EffectRegistry::with_core();
+    dem_jkr::register(&mut r);
+    r
 }
 
 fn main() -> Result<()> {
