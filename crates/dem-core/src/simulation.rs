@@ -237,6 +237,7 @@ pub struct Simulation {
     ext_torque: Vec<Vec3>,
     vel_pred: Vec<Vec3>,
     omega_pred: Vec<Vec3>,
+    index_by_id: Vec<u32>,
     damping_loss: f64,
     friction_loss: f64,
     limit: TimeStepLimit,
@@ -377,6 +378,7 @@ impl Simulation {
             ext_torque: Vec::new(),
             vel_pred: Vec::new(),
             omega_pred: Vec::new(),
+            index_by_id: Vec::new(),
             damping_loss: 0.0,
             friction_loss: 0.0,
             limit,
@@ -493,7 +495,7 @@ impl Simulation {
 
     /// Dense index of the particle with stable id `id`.
     pub fn index_of(&self, id: ParticleId) -> Option<usize> {
-        self.particles.id.iter().position(|&x| x == id)
+        self.index_by_id.get(id as usize).filter(|&&i| i != u32::MAX).map(|&i| i as usize)
     }
 
     /// Sets the velocity of particle `id` (takes effect from the next step).
@@ -558,6 +560,7 @@ impl Simulation {
         let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
         let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
         self.particles.permute(&order);
+        self.index_by_id = self.particles.index_of_ids();
         if self.vel_pred.len() == n {
             self.vel_pred = order.iter().map(|&o| self.vel_pred[o as usize]).collect();
             self.omega_pred = order.iter().map(|&o| self.omega_pred[o as usize]).collect();
@@ -1132,6 +1135,7 @@ impl Simulation {
         self.step = c.step;
         self.dt = c.dt;
         self.particles = c.particles;
+        self.index_by_id = self.particles.index_of_ids();
         self.search = c.search;
         if self.domain.any_periodic() && self.search.list.images.len() != self.search.list.len() {
             self.search.list.recompute_images(&self.domain, &self.particles.pos);
