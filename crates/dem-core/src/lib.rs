@@ -41,6 +41,8 @@
 //! assert!((v + 0.5).abs() < 1e-3); // rebounds with e = 0.5
 //! ```
 #![warn(missing_docs)]
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod bench_scenes;
 pub mod contact;

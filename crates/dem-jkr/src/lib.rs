@@ -22,6 +22,8 @@
 //! assert!(law.reach(0.5e-3) > 0.0); // acts across a gap, so the neighbour search reaches further
 //! ```
 #![warn(missing_docs)]
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod jkr;
 pub mod sjkr;
