@@ -239,3 +239,91 @@ fn sjkr_area_and_force() {
     let mut s = vec![0.0; law.state_len()];
     assert!(!law.evaluate(&kin(-1e-7), &mut s).active);
 }
+
+fn cluster_scene(n: usize, seed: u64, e: f64) -> Scene {
+    // n spheres in a row, touching or nearly so, with random velocities (no gravity).
+    let mut rng = dem_core::rng::SplitMix64::new(seed);
+    let mut positions = String::new();
+    let mut velocities = String::new();
+    for k in 0..n {
+        let x = k as f64 * (2.0 * R - 2e-7);
+        positions += &format!("[{x}, {}, {}],", rng.range(-1e-5, 1e-5), rng.range(-1e-5, 1e-5));
+        velocities += &format!("[{}, {}, {}],", rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05));
+    }
+    Scene::from_toml(&format!(
+        r#"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+lo = [-0.05, -0.05, -0.05]
+hi = [0.05, 0.05, 0.05]
+[run]
+dt = 2e-7
+[[material]]
+name = "soft"
+youngs_modulus = 1e7
+poisson = 0.3
+density = 2500.0
+[[particle_type]]
+name = "p"
+material = "soft"
+[[interaction]]
+materials = ["soft", "soft"]
+restitution = {e}
+static_friction = 0.5
+rolling_friction = 0.01
+[contact.default]
+normal = {{ model = "hertz" }}
+damping = {{ model = "restitution" }}
+tangential = {{ model = "mindlin" }}
+rolling = {{ model = "epsd2" }}
+cohesion = {{ model = "jkr", surface_energy = 0.5 }}
+[[particles]]
+kind = "list"
+type = "p"
+radius = {R}
+positions = [{positions}]
+velocities = [{velocities}]
+"#
+    ))
+    .unwrap()
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+
+    /// With JKR (plus friction and rolling) and no external force, total linear and
+    /// angular momentum stay constant (reference 7, items 2-3): JKR acts along the
+    /// normal and in pairs, so action-reaction holds as for the other effects.
+    #[test]
+    fn jkr_cluster_conserves_momentum(n in 2usize..8, seed in 0u64..1000, e in 0.3f64..1.0) {
+        let mut sim = Simulation::from_scene(&cluster_scene(n, seed, e), &registry()).unwrap();
+        let momenta = |s: &Simulation| {
+            let p = s.particles();
+            let (mut lin, mut ang) = (Vec3::zeros(), Vec3::zeros());
+            for i in 0..p.len() {
+                lin += p.vel[i] * p.mass[i];
+                ang += p.pos[i].cross(&(p.vel[i] * p.mass[i])) + p.omega[i] * p.inertia(i);
+            }
+            (lin, ang)
+        };
+        let (l0, a0) = momenta(&sim);
+        let scale_l = (0..n).map(|i| sim.particles().mass[i] * sim.particles().vel[i].norm()).sum::<f64>();
+        sim.run_steps(400).unwrap();
+        let (l1, a1) = momenta(&sim);
+        proptest::prop_assert!((l1 - l0).norm() <= 1e-12 * scale_l, "linear momentum {l0:?} -> {l1:?}");
+        proptest::prop_assert!((a1 - a0).norm() <= 1e-9 * (a0.norm() + scale_l * R), "angular momentum {a0:?} -> {a1:?}");
+    }
+
+    /// An adhesive impact never gives back more energy than it took (no work is done
+    /// from outside): the rebound speed is at most the impact speed, for any speed and
+    /// any restitution, and it is zero below V_s.
+    #[test]
+    fn jkr_impact_never_gains_energy(f in 0.5f64..4.0) {
+        let v = f * 1.5367e-2;
+        let (stuck, e) = impact(v);
+        proptest::prop_assert!(stuck || (0.0..=1.0).contains(&e), "rebound ratio {e} at {f} V_s");
+        if f < 0.98 {
+            proptest::prop_assert!(stuck, "sticks below V_s ({f} V_s)");
+        }
+    }
+}

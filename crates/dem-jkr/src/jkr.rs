@@ -16,6 +16,10 @@
 //! not at EDEM V1's a_c). Friction and rolling resistance use the repulsive (Hertzian)
 //! part 4 E* a^3 / (3 R*) as their normal load. Energy lost per impact is the area of the
 //! necking branch, 0.93550 P_c |delta_c| (reference 3.3).
+//!
+//! Not yet in the energy budget: the contact's surface and elastic energy (the budget
+//! counts the Hertz part only) and the energy lost when a contact is released, so a
+//! run with `jkr` shows an imbalance of that size in `EnergyBudget::total`.
 
 use dem_core::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use dem_core::{ConfigError, PairProperties};
