@@ -10,3 +10,5 @@ pub mod scenes;
 
 pub use analytic::*;
 pub use scenes::*;
+pub mod bonds;
+pub mod geometry;

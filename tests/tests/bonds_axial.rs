@@ -20,8 +20,20 @@ fn axial(v: f64) {
         let expected = -k_ax * ext;
         assert!((load.normal_force - expected).abs() <= 1e-6 * expected.abs(), "F_n = {} vs {expected}", load.normal_force);
         assert!(load.shear_force.norm() < 1e-12 && load.bending_moment.norm() < 1e-15);
-        // The force on the moving sphere is -F_n along -n = +x in compression.
-        let f = sim.particles().force[sim.index_of(1).unwrap()];
+        // The force on the moving sphere is -F_n along -n = +x in compression, plus the
+        // (Hertz + damping) contact while the spheres overlap: bond plus contact.
+        let i1 = sim.index_of(1).unwrap();
+        let mut contact = Vec3::zeros();
+        for c in sim.contacts() {
+            let fc = c.normal_force + c.tangential_force;
+            if c.index_i == i1 {
+                contact += fc;
+            } else if c.index_j == i1 {
+                contact -= fc;
+            }
+        }
+        assert_eq!(contact == Vec3::zeros(), v > 0.0, "contact acts only in compression");
+        let f = sim.particles().force[i1] - contact;
         assert!((f.x - expected).abs() <= 1e-6 * expected.abs(), "force {f:?} vs {expected}");
     }
 }
@@ -60,7 +72,8 @@ fn bonded_pair_oscillates_at_analytic_frequency() {
     let half = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
     let omega = std::f64::consts::PI / half;
     let expected = 3.100868e6;
-    assert!((omega / expected - 1.0).abs() < 1e-3, "omega = {omega:e}, expected {expected:e}");
+    eprintln!("pair vibration omega {omega:e} rad/s (expected {expected:e})");
+    assert!((omega / expected - 1.0).abs() < 1e-4, "omega = {omega:e}, expected {expected:e}");
 }
 
 #[test]
@@ -73,5 +86,6 @@ fn axial_chain_static_elongation_bpm1() {
     sim.run_steps(15_000).unwrap();
     let elong = pos(&sim, n as u64).x - n as f64 * L;
     let expected = 6.366198e-8;
-    assert!((elong / expected - 1.0).abs() < 1e-4, "elongation {elong:e} vs {expected:e}");
+    eprintln!("BPM-1 elongation {elong:e} m (expected {expected:e})");
+    assert!((elong / expected - 1.0).abs() < 1e-6, "elongation {elong:e} vs {expected:e}");
 }

@@ -16,8 +16,9 @@ fn cantilever_tip_deflection_bpm2() {
     sim.run_steps(30_000).unwrap();
     let y = pos(&sim, n as u64).y;
     let (eb, discrete) = (3.395305e-6, 3.403369e-6);
+    eprintln!("BPM-2 tip deflection {y:e} m (EB {eb:e}, discrete {discrete:e})");
     assert!((y / eb - 1.0).abs() < 0.05, "tip {y:e} vs Euler-Bernoulli {eb:e}");
-    assert!((y / discrete - 1.0).abs() < 1e-3, "tip {y:e} vs discrete chain {discrete:e}");
+    assert!((y / discrete - 1.0).abs() < 1e-4, "tip {y:e} vs discrete chain {discrete:e}");
     // Root bond: shear P, bending moment P L (N - 1/2).
     let b = bonds.lock();
     let root = (0..b.len()).find(|&k| b.ids(k) == (0, 1)).unwrap();
@@ -45,7 +46,8 @@ fn chain_torsion_bpm3() {
         angle += (p.omega[i].x - p.torque[i].x * p.inv_inertia[i] * 0.5 * dt) * dt;
     }
     let expected = 3.310423e-4;
-    assert!((angle / expected - 1.0).abs() < 1e-4, "twist {angle:e} vs {expected:e}");
+    eprintln!("BPM-3 twist {angle:e} rad (expected {expected:e})");
+    assert!((angle / expected - 1.0).abs() < 1e-6, "twist {angle:e} vs {expected:e}");
     let b = bonds.lock();
     for k in 0..b.len() {
         let l = b.load(k, sim.particles());

@@ -108,3 +108,25 @@ fn broken_bond_never_reforms_and_contact_takes_over() {
     }
     assert!(touched);
 }
+
+/// Cantilever of N = 10 bonds under a slowly ramped tip load (quasi-static, global
+/// damping): the root bond (moment P L (N - 1/2)) fails first, in tension (bending),
+/// between 0.99 and 1.01 of P_break = sigma_c I / (R_B L (N - 1/2)) = 0.41337 N.
+#[test]
+fn cantilever_root_breaks_at_bpm4_load() {
+    let q = worked_params();
+    let n = 10;
+    let p_break = q.sigma_c * q.inertia() / (q.radius * L * (n as f64 - 0.5));
+    assert!((p_break - 0.41337).abs() < 1e-5, "P_break = {p_break}");
+    for (factor, breaks) in [(0.99, false), (1.01, true)] {
+        let (mut sim, bonds) = bonded(&chain(n), 5e-8, 1, q, 0.0);
+        let loads = Loads { items: vec![(n as u64, Vec3::new(0.0, factor * p_break, 0.0), Vec3::zeros())], ramp_time: 1e-3, alpha: 4.0e4 };
+        sim.add_provider(Box::new(loads)).unwrap();
+        sim.run_steps(50_000).unwrap();
+        let b = bonds.lock();
+        assert_eq!(!b.events().is_empty(), breaks, "load {factor} x P_break: {:?}", b.events().first());
+        if let Some(e) = b.events().first() {
+            assert_eq!((e.ids, e.mode), ((0, 1), BreakMode::Tension));
+        }
+    }
+}

@@ -11,9 +11,9 @@ use tests::bonds::*;
 /// A 2 x 2 x 2 cube of touching spheres (12 bonds), velocities from `v` and `w`.
 fn cube(v: &[[f64; 3]], w: &[[f64; 3]], params: BondParams, dt: f64) -> (dem_core::Simulation, dem_bonds::SharedBonds) {
     let mut bodies = Vec::new();
-    for k in 0..8 {
+    for (k, vk) in v.iter().enumerate().take(8) {
         let p = [(k & 1) as f64 * L, ((k >> 1) & 1) as f64 * L, ((k >> 2) & 1) as f64 * L];
-        bodies.push(Body { vel: v[k], ..Body::at(p) });
+        bodies.push(Body { vel: *vk, ..Body::at(p) });
     }
     let (mut sim, bonds) = bonded(&bodies, dt, 1, params, 0.0);
     for (k, wk) in w.iter().enumerate() {

@@ -71,7 +71,11 @@ fn spreads_are_sampled_per_bond_and_seeded() {
     let sim = Simulation::from_scene(&straw_scene(), &EffectRegistry::with_core()).unwrap();
     let t = seed_table();
     let opts = |seed| BondOptions { sample_spread: true, seed, print_summary: false, ..Default::default() };
-    let (a, b, c) = (BondSet::create(&sim, &t, &opts(1)).unwrap(), BondSet::create(&sim, &t, &opts(1)).unwrap(), BondSet::create(&sim, &t, &opts(2)).unwrap());
+    let (a, b, c) = (
+        BondSet::create(&sim, &t, &opts(1)).unwrap(),
+        BondSet::create(&sim, &t, &opts(1)).unwrap(),
+        BondSet::create(&sim, &t, &opts(2)).unwrap(),
+    );
     let mut differs = false;
     for k in 0..a.len() {
         assert_eq!(a.params(k), b.params(k));
@@ -89,7 +93,9 @@ fn spreads_are_sampled_per_bond_and_seeded() {
 
 #[test]
 fn bad_tables_are_refused_with_the_field() {
-    let entry = |extra: &str| format!("[[bond]]\ngroup = \"A\"\npairs = [\"P1-P1\"]\nsn = 1e10\nst = 1e10\nsigma_c = 1e6\ntau_c = 1e6\nradius = 1e-3\n{extra}");
+    let entry = |extra: &str| {
+        format!("[[bond]]\ngroup = \"A\"\npairs = [\"P1-P1\"]\nsn = 1e10\nst = 1e10\nsigma_c = 1e6\ntau_c = 1e6\nradius = 1e-3\n{extra}")
+    };
     let bad = [
         (entry("").replace("sn = 1e10", "sn = -1e10"), "bond[0].sn"),
         (entry("").replace("[\"P1-P1\"]", "[\"P1P1\"]"), "bond[0].pairs[0]"),

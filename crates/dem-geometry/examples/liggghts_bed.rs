@@ -1,0 +1,29 @@
+//! The settled-bed benchmark in its exact form (20,412 straw spheres between a floor and
+//! four side planes, `shared/reference/liggghts-bed`), timed at 1 and 2 threads next to
+//! the LIGGGHTS 3.8 figures (3.95 million particle-steps/s on one core, 8.04 on two ranks).
+//!
+//! `cargo run --release -p dem-geometry --example liggghts_bed [steps]`
+//! (settles once, 30,000 steps, and caches the state in `target/bench-cache`).
+
+use std::time::Instant;
+
+fn main() {
+    let steps: u64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-cache");
+    for threads in [1, 2] {
+        let mut sim = dem_geometry::bench::liggghts_bed_settled(&cache, threads);
+        sim.run_steps(200).expect("warm-up");
+        let t = Instant::now();
+        sim.run_steps(steps).expect("timed run");
+        let s = t.elapsed().as_secs_f64();
+        let rate = steps as f64 * sim.particles().len() as f64 / s;
+        let contacts = 2.0 * sim.contacts().len() as f64 / sim.particles().len() as f64;
+        println!(
+            "{threads} thread(s): {} particles, {steps} steps in {s:.2} s = {:.2} million particle-steps/s ({:.0} ns per particle-step; {contacts:.2} particle-particle contacts per particle, LIGGGHTS 4.51) | LIGGGHTS: {}",
+            sim.particles().len(),
+            rate / 1e6,
+            1e9 / rate,
+            if threads == 1 { "3.95 million (one core)" } else { "8.04 million (two ranks)" }
+        );
+    }
+}

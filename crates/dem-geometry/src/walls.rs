@@ -1,0 +1,944 @@
+//! Walls as one `dem_core::ForceProvider`: shapes, their contact laws, history, load
+//! cells, output and checkpoints.
+
+use crate::error::GeometryError;
+use crate::mesh::{Feature, Touch, TriMesh, Units};
+use crate::motion::{Motion, Pose};
+use dem_core::math::{arr3, vec3};
+use dem_core::output::{Cells, Field, FieldData, Frame, OutputError, write_atomic};
+use dem_core::provider::{ForceProvider, ProviderEnergy, StepContext};
+use dem_core::{
+    ContactKinematics, ContactLaw, EffectRegistry, LawSpec, MaterialTable, PairProperties, Particles, RunError, Simulation, Vec3,
+};
+use nalgebra::{Rotation3, Unit};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// Largest per-contact history a wall law may need (f64 slots).
+pub const MAX_STATE: usize = 12;
+
+/// Particles per work unit of the wall force pass (fixed, so sums never depend on threads).
+const CHUNK: usize = 512;
+
+/// The geometry of a wall, in its initial position.
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// Infinite plane through `point` with unit `normal` (particles on the normal side);
+    /// drawn as a square of side `size`.
+    Plane {
+        /// A point of the plane [m].
+        point: Vec3,
+        /// Unit normal towards the particles.
+        normal: Vec3,
+        /// Side of the square drawn in VTK output [m].
+        size: f64,
+    },
+    /// Analytic cylinder (open tube) of `radius` about the axis through `point` along
+    /// `axis`, `length` long from `point` (infinite when `None`); contact on the inside
+    /// (`inside = true`) or the outside. The rims are not contact features.
+    Cylinder {
+        /// A point on the axis (start of the tube) [m].
+        point: Vec3,
+        /// Unit axis.
+        axis: Vec3,
+        /// Radius [m].
+        radius: f64,
+        /// Length from `point` [m], or unbounded.
+        length: Option<f64>,
+        /// Particles inside the tube (true) or outside.
+        inside: bool,
+    },
+    /// Triangle mesh (two-sided), e.g. a finite box, a tessellated cylinder or an STL/OBJ file.
+    Mesh(Box<TriMesh>),
+}
+
+impl Shape {
+    /// A reference point of the shape: the torque of the load cell is taken about it
+    /// (moving with the wall) unless the motion is a rotation about an axis.
+    pub fn centre(&self) -> Vec3 {
+        match self {
+            Shape::Plane { point, .. } => *point,
+            Shape::Cylinder { point, axis, length, .. } => point + axis * length.unwrap_or(0.0) * 0.5,
+            Shape::Mesh(m) => {
+                let (lo, hi) = m.bounds();
+                (lo + hi) * 0.5
+            }
+        }
+    }
+}
+
+/// A wall: a shape, its material, how it moves.
+#[derive(Clone, Debug)]
+pub struct Wall {
+    /// Name (load cells, output).
+    pub name: String,
+    /// Geometry at t = 0.
+    pub shape: Shape,
+    /// Material name (a `[[material]]` of the scene).
+    pub material: String,
+    /// Motion.
+    pub motion: Motion,
+    /// Rigid wall: the effective moduli are the particle's alone (E* = E/(1 - nu^2),
+    /// G* = G/(2 - nu), physics reference 1.1); otherwise the wall's material enters
+    /// E* and G* like a second body.
+    pub rigid: bool,
+    /// Contact law of this wall (default: the scene's `[contact.default]`).
+    pub contact: Option<LawSpec>,
+}
+
+impl Wall {
+    /// A fixed, non-rigid wall with the scene's default law.
+    pub fn new(name: &str, shape: Shape, material: &str) -> Self {
+        Wall { name: name.into(), shape, material: material.into(), motion: Motion::Fixed, rigid: false, contact: None }
+    }
+
+    /// The same wall with motion `m`.
+    pub fn with_motion(mut self, m: Motion) -> Self {
+        self.motion = m;
+        self
+    }
+
+    /// The same wall, rigid (see [`Wall::rigid`]).
+    pub fn rigid(mut self) -> Self {
+        self.rigid = true;
+        self
+    }
+
+    /// An infinite plane.
+    pub fn plane(name: &str, material: &str, point: [f64; 3], normal: [f64; 3]) -> Self {
+        Wall::new(name, Shape::Plane { point: vec3(point), normal: vec3(normal).normalize(), size: 0.0 }, material)
+    }
+}
+
+/// `[[wall]]` in a walls TOML file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// Wall name.
+    pub name: String,
+    /// Material name.
+    pub material: String,
+    /// Shape.
+    pub shape: ShapeSpec,
+    /// Motion (default fixed).
+    #[serde(default)]
+    pub motion: Motion,
+    /// Rigid wall (see [`Wall::rigid`]).
+    #[serde(default)]
+    pub rigid: bool,
+    /// Contact law override.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<LawSpec>,
+}
+
+/// `shape = { plane = {...} }` and friends.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// `{ plane = { point, normal, size } }`.
+    Plane {
+        /// A point of the plane [m].
+        point: [f64; 3],
+        /// Normal towards the particles.
+        normal: [f64; 3],
+        /// Side of the drawn square [m] (default: the largest domain length).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        size: Option<f64>,
+    },
+    /// `{ box = { lo, hi } }`: a closed box as a 12-triangle mesh.
+    Box {
+        /// Lower corner [m].
+        lo: [f64; 3],
+        /// Upper corner [m].
+        hi: [f64; 3],
+    },
+    /// `{ cylinder = { point, axis, radius, length, inside, segments } }`; with
+    /// `segments` it is tessellated into a mesh (needs `length`).
+    Cylinder {
+        /// Axis point (start) [m].
+        point: [f64; 3],
+        /// Axis direction.
+        axis: [f64; 3],
+        /// Radius [m].
+        radius: f64,
+        /// Length [m] (unbounded when absent).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        length: Option<f64>,
+        /// Contact on the inside (default true).
+        #[serde(default = "yes")]
+        inside: bool,
+        /// Facets around, to use a triangle mesh instead of the analytic surface.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        segments: Option<usize>,
+    },
+    /// `{ mesh = { file, units } }`: STL (ASCII/binary) or OBJ.
+    Mesh {
+        /// Path (relative to the walls file's directory).
+        file: String,
+        /// Units of the file's coordinates (`m`, `cm`, `mm`).
+        #[serde(default)]
+        units: Units,
+    },
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// `[load_cells]`: how often samples are recorded.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadCellSpec {
+    /// Record a sample of every wall every `every` steps (0: never).
+    #[serde(default)]
+    pub every: u64,
+}
+
+/// A walls TOML file: `[[wall]]` tables and `[load_cells]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallsSpec {
+    /// The walls.
+    #[serde(rename = "wall", default)]
+    pub walls: Vec<WallSpec>,
+    /// Load-cell recording.
+    #[serde(default)]
+    pub load_cells: LoadCellSpec,
+}
+
+impl WallsSpec {
+    /// Parses a walls TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, GeometryError> {
+        toml::from_str(text).map_err(|e| GeometryError::Parse(e.to_string()))
+    }
+
+    /// Turns the specs into walls, reading mesh files relative to `base_dir`;
+    /// `default_size` is the drawn size of planes without one.
+    pub fn walls(&self, base_dir: &Path, default_size: f64) -> Result<Vec<Wall>, GeometryError> {
+        let mut out = Vec::new();
+        for (k, w) in self.walls.iter().enumerate() {
+            let f = format!("wall[{k}]");
+            let fin = |name: &str, v: &[f64]| -> Result<(), GeometryError> {
+                if v.iter().all(|x| x.is_finite()) {
+                    Ok(())
+                } else {
+                    Err(GeometryError::invalid(format!("{f}.shape.{name}"), format!("{v:?}"), "must be finite numbers"))
+                }
+            };
+            let unit = |name: &str, v: [f64; 3]| -> Result<Vec3, GeometryError> {
+                fin(name, &v)?;
+                let n = vec3(v);
+                if n.norm() > 0.0 {
+                    Ok(n.normalize())
+                } else {
+                    Err(GeometryError::invalid(format!("{f}.shape.{name}"), format!("{v:?}"), "must be a non-zero vector"))
+                }
+            };
+            let shape = match &w.shape {
+                ShapeSpec::Plane { point, normal, size } => {
+                    fin("plane.point", point)?;
+                    let size = size.unwrap_or(default_size);
+                    if !(size > 0.0 && size.is_finite()) {
+                        return Err(GeometryError::invalid(format!("{f}.shape.plane.size"), size, "must be > 0 [m]"));
+                    }
+                    Shape::Plane { point: vec3(*point), normal: unit("plane.normal", *normal)?, size }
+                }
+                ShapeSpec::Box { lo, hi } => {
+                    fin("box.lo", lo)?;
+                    fin("box.hi", hi)?;
+                    if (0..3).any(|a| hi[a] <= lo[a]) {
+                        return Err(GeometryError::invalid(
+                            format!("{f}.shape.box.hi"),
+                            format!("{hi:?}"),
+                            "must exceed `lo` on every axis",
+                        ));
+                    }
+                    Shape::Mesh(Box::new(TriMesh::cuboid(vec3(*lo), vec3(*hi))))
+                }
+                ShapeSpec::Cylinder { point, axis, radius, length, inside, segments } => {
+                    fin("cylinder.point", point)?;
+                    let axis = unit("cylinder.axis", *axis)?;
+                    if !(*radius > 0.0 && radius.is_finite()) {
+                        return Err(GeometryError::invalid(format!("{f}.shape.cylinder.radius"), radius, "must be > 0 [m]"));
+                    }
+                    if let Some(l) = length
+                        && !(*l > 0.0 && l.is_finite())
+                    {
+                        return Err(GeometryError::invalid(format!("{f}.shape.cylinder.length"), l, "must be > 0 [m]"));
+                    }
+                    match segments {
+                        Some(s) => {
+                            let Some(l) = length else {
+                                return Err(GeometryError::invalid(
+                                    format!("{f}.shape.cylinder.length"),
+                                    "missing",
+                                    "a tessellated cylinder (`segments`) needs a `length`",
+                                ));
+                            };
+                            if *s < 3 {
+                                return Err(GeometryError::invalid(format!("{f}.shape.cylinder.segments"), s, "must be >= 3"));
+                            }
+                            let rings = ((*l / (2.0 * std::f64::consts::PI * radius / *s as f64)).round() as usize).clamp(1, 10_000);
+                            Shape::Mesh(Box::new(TriMesh::tube(vec3(*point), axis, *radius, *l, *s, rings)))
+                        }
+                        None => Shape::Cylinder { point: vec3(*point), axis, radius: *radius, length: *length, inside: *inside },
+                    }
+                }
+                ShapeSpec::Mesh { file, units } => Shape::Mesh(Box::new(TriMesh::load(&base_dir.join(file), *units)?)),
+            };
+            w.motion.validate(&format!("{f}.motion"))?;
+            out.push(Wall {
+                name: w.name.clone(),
+                shape,
+                material: w.material.clone(),
+                motion: w.motion.clone(),
+                rigid: w.rigid,
+                contact: w.contact.clone(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Force and torque on one wall in the last step (the reactions of its contacts).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoadCell {
+    /// Force the particles exert on the wall [N].
+    pub force: Vec3,
+    /// Torque the particles exert on the wall about its reference point [N m]
+    /// (rotation origin, else the moved shape centre).
+    pub torque: Vec3,
+    /// Number of contacts.
+    pub contacts: usize,
+}
+
+/// One load-cell sample.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LoadSample {
+    /// Time [s].
+    pub time: f64,
+    /// Wall index.
+    pub wall: usize,
+    /// Wall displacement [m].
+    pub displacement: Vec3,
+    /// Wall rotation angle [rad].
+    pub angle: f64,
+    /// The load.
+    pub load: LoadCell,
+}
+
+#[derive(Debug, Default)]
+struct Shared {
+    names: Vec<String>,
+    loads: Vec<LoadCell>,
+    poses: Vec<Pose>,
+    samples: Vec<LoadSample>,
+}
+
+/// A handle on the walls' load cells and poses that stays usable after the walls were
+/// given to the simulation (`Simulation::add_provider` takes them by value).
+#[derive(Clone, Debug)]
+pub struct WallsHandle(Arc<Mutex<Shared>>);
+
+impl WallsHandle {
+    fn with<T>(&self, f: impl FnOnce(&Shared) -> T) -> T {
+        f(&self.0.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    fn index(s: &Shared, name: &str) -> Option<usize> {
+        s.names.iter().position(|n| n == name)
+    }
+
+    /// The load cell of wall `name` after the last step.
+    pub fn load(&self, name: &str) -> Option<LoadCell> {
+        self.with(|s| Self::index(s, name).and_then(|k| s.loads.get(k).copied()))
+    }
+
+    /// The pose of wall `name` after the last step.
+    pub fn pose(&self, name: &str) -> Option<Pose> {
+        self.with(|s| Self::index(s, name).and_then(|k| s.poses.get(k).copied()))
+    }
+
+    /// All recorded samples.
+    pub fn samples(&self) -> Vec<LoadSample> {
+        self.with(|s| s.samples.clone())
+    }
+
+    /// Writes the samples as CSV (atomically): time, wall, displacement, angle, force,
+    /// torque, contacts; one row per wall and sample: the load-displacement curve.
+    pub fn write_csv(&self, path: &Path) -> Result<(), OutputError> {
+        let text = self.with(|s| {
+            let mut t = String::from("time,wall,dx,dy,dz,angle,fx,fy,fz,tx,ty,tz,contacts\n");
+            for x in &s.samples {
+                let (d, f, m) = (x.displacement, x.load.force, x.load.torque);
+                t += &format!(
+                    "{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}\n",
+                    x.time, s.names[x.wall], d.x, d.y, d.z, x.angle, f.x, f.y, f.z, m.x, m.y, m.z, x.load.contacts
+                );
+            }
+            t
+        });
+        write_atomic(path, text.as_bytes())
+    }
+}
+
+/// History of one particle-wall contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct Hist {
+    wall: u32,
+    used: bool,
+    normal: Vec3,
+    state: [f64; MAX_STATE],
+}
+
+struct WallRt {
+    wall: Wall,
+    /// Law per particle type (None when the type has no particles).
+    laws: Vec<Option<ContactLaw>>,
+    e_eff: Vec<f64>,
+    origin: Vec3,
+    centre0: Vec3,
+    pose: Pose,
+    rot: Rotation3<f64>,
+    tr: Vec3,
+}
+
+impl WallRt {
+    fn update_transform(&mut self) {
+        self.rot = if self.pose.angle != 0.0 {
+            Rotation3::from_axis_angle(&Unit::new_normalize(self.wall.motion.axis()), self.pose.angle)
+        } else {
+            Rotation3::identity()
+        };
+        self.tr = self.origin + self.pose.displacement - self.rot * self.origin;
+    }
+
+    fn centre(&self) -> Vec3 {
+        self.rot * self.centre0 + self.tr
+    }
+
+    /// Contacts of a sphere (world frame).
+    fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
+        match &self.wall.shape {
+            Shape::Plane { point, normal, .. } => {
+                let n = self.rot * normal;
+                let p = self.rot * point + self.tr;
+                let mut d = (x - p).dot(&n);
+                if d >= r {
+                    return;
+                }
+                if d.abs() < 1e-12 * r {
+                    d = 1e-12 * r;
+                }
+                out.push(Touch { feature: Feature::Face(0), point: x - n * d, normal: n, distance: d });
+            }
+            Shape::Cylinder { point, axis, radius, length, inside } => {
+                let xl = self.rot.inverse() * (x - self.tr);
+                let rel = xl - point;
+                let ax = rel.dot(axis);
+                if let Some(l) = length
+                    && (ax < 0.0 || ax > *l)
+                {
+                    return;
+                }
+                let perp = rel - axis * ax;
+                let rho = perp.norm();
+                if rho < 1e-12 * radius {
+                    return;
+                }
+                let radial = perp / rho;
+                let (d, n) = if *inside { (radius - rho, -radial) } else { (rho - radius, radial) };
+                if d >= r || d <= 1e-12 * r {
+                    return;
+                }
+                let c = point + axis * ax + radial * *radius;
+                out.push(Touch { feature: Feature::Face(0), point: self.rot * c + self.tr, normal: self.rot * n, distance: d });
+            }
+            Shape::Mesh(m) => {
+                let xl = self.rot.inverse() * (x - self.tr);
+                let first = out.len();
+                m.touches(&xl, r, out);
+                for t in &mut out[first..] {
+                    t.point = self.rot * t.point + self.tr;
+                    t.normal = self.rot * t.normal;
+                }
+            }
+        }
+    }
+
+    /// Triangles for output (world frame).
+    fn draw(&self, size: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let (v, t) = match &self.wall.shape {
+            Shape::Plane { point, normal, size: s } => {
+                let h = 0.5 * if *s > 0.0 { *s } else { size };
+                let (u, w) = crate::mesh::perpendiculars(normal);
+                let v = vec![point - u * h - w * h, point + u * h - w * h, point + u * h + w * h, point - u * h + w * h];
+                (v, vec![[0, 1, 2], [0, 2, 3]])
+            }
+            Shape::Cylinder { point, axis, radius, length, .. } => {
+                let l = length.unwrap_or(size);
+                let base = if length.is_some() { *point } else { point - axis * (0.5 * l) };
+                let m = TriMesh::tube(base, *axis, *radius, l, 48, 1);
+                (m.vertices().to_vec(), m.triangles().to_vec())
+            }
+            Shape::Mesh(m) => (m.vertices().to_vec(), m.triangles().to_vec()),
+        };
+        (v.iter().map(|p| self.rot * p + self.tr).collect(), t)
+    }
+}
+
+/// Per-chunk sums of the wall force pass.
+#[derive(Clone, Default)]
+struct Acc {
+    force: Vec<Vec3>,
+    torque: Vec<Vec3>,
+    contacts: Vec<usize>,
+    power: f64,
+    dissipated: f64,
+    stored: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct State {
+    poses: Vec<Pose>,
+    hist: Vec<Vec<Hist>>,
+    prev_force: Vec<Vec3>,
+    prev_torque: Vec<Vec3>,
+    energy: ProviderEnergy,
+    last_step: u64,
+    loads: Vec<LoadCell>,
+    samples: Vec<LoadSample>,
+}
+
+/// All walls of a simulation, as one force provider.
+///
+/// Contact: each wall yields at most one contact per smooth or convex region (see
+/// [`crate::mesh`]), built into `dem_core::ContactKinematics::against_wall` (normal from
+/// the surface point to the centre, lever arm = centre-to-surface distance, wall velocity
+/// at the contact point including its spin) and run through the same `ContactLaw` as
+/// particle pairs, built per (particle type, wall) from the pair table. History is kept
+/// per (particle, wall, contact), matched from step to step by the contact normal (the
+/// closest previous normal within 60 degrees), so it carries across mesh edges; it
+/// follows particles through reorders and checkpoints. Forces are summed per particle and
+/// in fixed chunks, so 1 and 2 threads give identical results.
+///
+/// Neighbour search: planes and cylinders are tested analytically (O(1) per particle);
+/// a mesh keeps a uniform grid in its own frame (it moves rigidly with the wall, so it is
+/// built once) whose cells list every triangle within the largest particle radius, so one
+/// cell lookup per particle and step finds all candidates and no skin is needed.
+///
+/// Velocities: positions and the elastic/history terms use the step's half-kicked
+/// velocities; dashpots and energy booking use the velocities predicted at the force time
+/// from the last step's total force (v + F dt / 2m), as the core does for pairs.
+pub struct Walls {
+    walls: Vec<WallRt>,
+    hist: Vec<Vec<Hist>>,
+    /// Total force and torque on each particle at the end of the last step, to predict
+    /// the velocities at the force time as the core does for pairs.
+    prev_force: Vec<Vec3>,
+    prev_torque: Vec<Vec3>,
+    energy: ProviderEnergy,
+    last_step: u64,
+    loads: Vec<LoadCell>,
+    record_every: u64,
+    draw_size: f64,
+    max_velocity: f64,
+    shared: Arc<Mutex<Shared>>,
+}
+
+impl Walls {
+    /// Builds the walls for `sim`: checks each wall material against the scene's
+    /// materials and interactions and builds its law for every particle type present.
+    pub fn new(mut walls: Vec<Wall>, sim: &Simulation, registry: &EffectRegistry) -> Result<Self, GeometryError> {
+        let scene = sim.scene();
+        let table = MaterialTable::new(scene.materials.clone(), scene.interactions.clone())?;
+        let p = sim.particles();
+        let ntypes = scene.particle_types.len();
+        let r_max = p.radius.iter().copied().fold(0.0, f64::max);
+        let mut rts = Vec::new();
+        for (k, w) in walls.drain(..).enumerate() {
+            let f = format!("wall[{k}] ({})", w.name);
+            let wm = table.index(&format!("{f}.material"), &w.material)?;
+            w.motion.validate(&format!("{f}.motion"))?;
+            let spec = w.contact.clone().unwrap_or_else(|| scene.contact.default.clone());
+            let mut laws = Vec::new();
+            let mut e_eff = Vec::new();
+            for (t, ty) in scene.particle_types.iter().enumerate() {
+                if !p.kind.iter().any(|&x| x as usize == t) {
+                    laws.push(None);
+                    e_eff.push(f64::NAN);
+                    continue;
+                }
+                let pm = table.index(&format!("particle_type[{t}].material"), &ty.material)?;
+                let inter = table.interaction(pm, wm)?;
+                let (a, b) = (&table.materials()[pm], &table.materials()[wm]);
+                let pair = if w.rigid {
+                    PairProperties {
+                        e_eff: a.youngs() / (1.0 - a.poisson * a.poisson),
+                        g_eff: a.shear() / (2.0 - a.poisson),
+                        restitution: inter.restitution,
+                        static_friction: inter.static_friction,
+                        rolling_friction: inter.rolling_friction,
+                        wall: true,
+                    }
+                } else {
+                    PairProperties::new(a, b, inter, true)
+                };
+                let law = ContactLaw::build(&spec, &pair, registry, &format!("{f} contact (type {})", ty.name))?;
+                if law.state_len() > MAX_STATE {
+                    return Err(GeometryError::invalid(
+                        format!("{f}.contact"),
+                        law.state_len(),
+                        format!("wall contacts hold at most {MAX_STATE} history slots; use a law with less history"),
+                    ));
+                }
+                e_eff.push(pair.e_eff);
+                laws.push(Some(law));
+            }
+            debug_assert_eq!(laws.len(), ntypes);
+            let reach = laws.iter().flatten().map(|l| l.reach(r_max)).fold(0.0, f64::max);
+            let mut wall = w;
+            if let Shape::Mesh(m) = &mut wall.shape {
+                m.build_grid((r_max + reach) * 1.0001);
+            }
+            let origin = wall.motion.origin().unwrap_or_else(|| wall.shape.centre());
+            let mut rt =
+                WallRt { centre0: origin, origin, wall, laws, e_eff, pose: Pose::default(), rot: Rotation3::identity(), tr: Vec3::zeros() };
+            rt.update_transform();
+            rts.push(rt);
+        }
+        let d = sim.domain();
+        let draw_size = (0..3).map(|a| d.hi[a] - d.lo[a]).fold(0.0, f64::max);
+        let shared = Shared {
+            names: rts.iter().map(|w| w.wall.name.clone()).collect(),
+            loads: vec![LoadCell::default(); rts.len()],
+            poses: rts.iter().map(|w| w.pose).collect(),
+            samples: Vec::new(),
+        };
+        Ok(Walls {
+            loads: vec![LoadCell::default(); rts.len()],
+            walls: rts,
+            hist: vec![Vec::new(); p.len()],
+            prev_force: Vec::new(),
+            prev_torque: Vec::new(),
+            energy: ProviderEnergy::default(),
+            last_step: 0,
+            record_every: 0,
+            draw_size,
+            max_velocity: scene.run.max_velocity,
+            shared: Arc::new(Mutex::new(shared)),
+        })
+    }
+
+    /// Builds walls from a walls TOML text (mesh paths relative to `base_dir`).
+    pub fn from_toml(text: &str, sim: &Simulation, registry: &EffectRegistry, base_dir: &Path) -> Result<Self, GeometryError> {
+        let spec = WallsSpec::from_toml(text)?;
+        let d = sim.domain();
+        let size = (0..3).map(|a| d.hi[a] - d.lo[a]).fold(0.0, f64::max);
+        let every = spec.load_cells.every;
+        Ok(Self::new(spec.walls(base_dir, size)?, sim, registry)?.record_every(every))
+    }
+
+    /// Records a load-cell sample of every wall every `n` steps (0: never).
+    pub fn record_every(mut self, n: u64) -> Self {
+        self.record_every = n;
+        self
+    }
+
+    /// A handle on load cells and poses, usable after the walls are added to the simulation.
+    pub fn handle(&self) -> WallsHandle {
+        WallsHandle(self.shared.clone())
+    }
+
+    /// Number of walls.
+    pub fn len(&self) -> usize {
+        self.walls.len()
+    }
+
+    /// True when there are no walls.
+    pub fn is_empty(&self) -> bool {
+        self.walls.is_empty()
+    }
+
+    /// The load cells after the last force pass, in wall order.
+    pub fn loads(&self) -> &[LoadCell] {
+        &self.loads
+    }
+
+    /// Current contacts of a particle (dense index `i`) with all walls, for diagnostics:
+    /// (wall index, surface point, normal, distance).
+    pub fn touches_of(&self, particles: &Particles, i: usize) -> Vec<(usize, Touch)> {
+        let mut out = Vec::new();
+        let mut buf = Vec::new();
+        for (k, w) in self.walls.iter().enumerate() {
+            buf.clear();
+            w.touches(&particles.pos[i], particles.radius[i], &mut buf);
+            out.extend(buf.iter().map(|t| (k, *t)));
+        }
+        out
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn particle_walls(
+    walls: &[WallRt],
+    p: &Particles,
+    i: usize,
+    dt: f64,
+    pred: Option<(&Vec3, &Vec3)>,
+    f: &mut Vec3,
+    tq: &mut Vec3,
+    hist: &mut Vec<Hist>,
+    acc: &mut Acc,
+    buf: &mut Vec<Touch>,
+) {
+    if p.inv_mass[i] == 0.0 {
+        hist.clear();
+        return;
+    }
+    let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
+    // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
+    // for velocity-dependent forces.
+    let (v_pred, w_pred) = match pred {
+        Some((fp, tp)) => (p.vel[i] + fp * (p.inv_mass[i] * 0.5 * dt), p.omega[i] + tp * (p.inv_inertia[i] * 0.5 * dt)),
+        None => (p.vel[i], p.omega[i]),
+    };
+    for h in hist.iter_mut() {
+        h.used = false;
+    }
+    for (wi, w) in walls.iter().enumerate() {
+        let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { continue };
+        buf.clear();
+        // Effects acting beyond touching (cohesion) widen the search by their reach.
+        let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
+        w.touches(&x, r + reach, buf);
+        if buf.is_empty() {
+            continue;
+        }
+        let centre = w.centre();
+        for t in buf.iter() {
+            let mut best = None;
+            let mut best_dot = 0.5;
+            for (k, h) in hist.iter().enumerate() {
+                if h.wall == wi as u32 && !h.used {
+                    let d = h.normal.dot(&t.normal);
+                    if d > best_dot {
+                        best_dot = d;
+                        best = Some(k);
+                    }
+                }
+            }
+            let k = best.unwrap_or_else(|| {
+                hist.push(Hist { wall: wi as u32, used: false, normal: t.normal, state: [0.0; MAX_STATE] });
+                hist.len() - 1
+            });
+            let h = &mut hist[k];
+            h.normal = t.normal;
+            let vc = w.pose.velocity + w.pose.omega.cross(&(t.point - centre));
+            let kin = ContactKinematics::against_wall(
+                t.normal * t.distance,
+                t.distance,
+                r,
+                p.mass[i],
+                1.0 / p.inv_inertia[i],
+                &p.vel[i],
+                &p.omega[i],
+                &vc,
+                &w.pose.omega,
+                dt,
+            )
+            .with_prediction([&v_pred, &vc, &w_pred, &w.pose.omega]);
+            let st = &mut h.state[..law.state_len()];
+            let load = law.evaluate(&kin, st);
+            if !load.active {
+                continue;
+            }
+            h.used = true;
+            let fc = kin.normal * load.normal_force() + load.tangential;
+            let nxt = kin.normal.cross(&load.tangential);
+            let tc = load.rolling_torque - nxt * kin.lever_i;
+            *f += fc;
+            *tq += tc;
+            acc.force[wi] -= fc;
+            acc.torque[wi] += (t.point - centre).cross(&(-fc)) - load.rolling_torque;
+            acc.contacts[wi] += 1;
+            acc.power += fc.dot(&vc) + load.rolling_torque.dot(&w.pose.omega);
+            acc.dissipated += load.damping_loss + load.friction_loss;
+            acc.stored += law.stored_energy(&kin, st, &load);
+        }
+    }
+    hist.retain(|h| h.used);
+}
+
+impl ForceProvider for Walls {
+    fn name(&self) -> &str {
+        "walls"
+    }
+
+    fn on_reorder(&mut self, order: &[u32], _particles: &Particles) {
+        let old = std::mem::take(&mut self.hist);
+        self.hist = order.iter().map(|&o| old.get(o as usize).cloned().unwrap_or_default()).collect();
+        if self.prev_force.len() == order.len() {
+            self.prev_force = order.iter().map(|&o| self.prev_force[o as usize]).collect();
+            self.prev_torque = order.iter().map(|&o| self.prev_torque[o as usize]).collect();
+        }
+    }
+
+    fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {
+        let mut best: Option<(f64, String)> = None;
+        for w in &self.walls {
+            for i in 0..particles.len() {
+                let e = w.e_eff.get(particles.kind[i] as usize).copied().unwrap_or(f64::NAN);
+                if !e.is_finite() || particles.inv_mass[i] == 0.0 {
+                    continue;
+                }
+                let t = dem_core::timestep::hertz_time(particles.mass[i], particles.radius[i], e, self.max_velocity);
+                if best.as_ref().is_none_or(|b| t < b.0) {
+                    best = Some((t, format!("Hertz collision time against wall `{}`", w.wall.name)));
+                }
+            }
+        }
+        best
+    }
+
+    fn add_forces(&mut self, ctx: &StepContext, particles: &Particles, force: &mut [Vec3], torque: &mut [Vec3]) -> Result<(), RunError> {
+        for w in &mut self.walls {
+            w.wall.motion.advance(&mut w.pose, ctx.time);
+            w.update_transform();
+        }
+        let n = particles.len();
+        self.hist.resize(n, Vec::new());
+        let nw = self.walls.len();
+        let walls = &self.walls;
+        let dt = ctx.dt;
+        let have_pred = self.prev_force.len() == n;
+        let (pf, pt) = (&self.prev_force, &self.prev_torque);
+        let zero = Acc { force: vec![Vec3::zeros(); nw], torque: vec![Vec3::zeros(); nw], contacts: vec![0; nw], ..Default::default() };
+        let accs: Vec<Acc> = force
+            .par_chunks_mut(CHUNK)
+            .zip(torque.par_chunks_mut(CHUNK))
+            .zip(self.hist.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(b, ((fs, ts), hs))| {
+                let mut acc = zero.clone();
+                let mut buf = Vec::new();
+                for o in 0..fs.len() {
+                    let i = b * CHUNK + o;
+                    let pred = if have_pred { Some((&pf[i], &pt[i])) } else { None };
+                    particle_walls(walls, particles, i, dt, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
+                }
+                acc
+            })
+            .collect();
+        let mut total = zero;
+        for a in &accs {
+            for k in 0..nw {
+                total.force[k] += a.force[k];
+                total.torque[k] += a.torque[k];
+                total.contacts[k] += a.contacts[k];
+            }
+            total.power += a.power;
+            total.dissipated += a.dissipated;
+            total.stored += a.stored;
+        }
+        for k in 0..nw {
+            self.loads[k] = LoadCell { force: total.force[k], torque: total.torque[k], contacts: total.contacts[k] };
+        }
+        self.energy.stored = total.stored;
+        if ctx.step > self.last_step {
+            self.last_step = ctx.step;
+            self.energy.work_in += total.power * dt;
+            self.energy.dissipated += total.dissipated;
+        }
+        Ok(())
+    }
+
+    fn after_step(&mut self, ctx: &StepContext, particles: &Particles) -> Result<(), RunError> {
+        self.prev_force.clone_from(&particles.force);
+        self.prev_torque.clone_from(&particles.torque);
+        for (k, w) in self.walls.iter_mut().enumerate() {
+            w.wall.motion.servo_update(&mut w.pose, &self.loads[k].force);
+        }
+        let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        s.loads.clone_from(&self.loads);
+        s.poses = self.walls.iter().map(|w| w.pose).collect();
+        if self.record_every > 0 && ctx.step.is_multiple_of(self.record_every) {
+            for (k, w) in self.walls.iter().enumerate() {
+                s.samples.push(LoadSample {
+                    time: ctx.time,
+                    wall: k,
+                    displacement: w.pose.displacement,
+                    angle: w.pose.angle,
+                    load: self.loads[k],
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn energy(&self) -> ProviderEnergy {
+        self.energy
+    }
+
+    fn frames(&self, _particles: &Particles) -> Vec<(String, Frame)> {
+        let mut points = Vec::new();
+        let mut tris = Vec::new();
+        let (mut wall_id, mut wall_force) = (Vec::new(), Vec::new());
+        for (k, w) in self.walls.iter().enumerate() {
+            let (v, t) = w.draw(self.draw_size);
+            let base = points.len() as u32;
+            points.extend(v.iter().map(arr3));
+            for tri in t {
+                tris.push(tri.map(|i| i + base));
+                wall_id.push(k as f64);
+                wall_force.push(arr3(&self.loads[k].force));
+            }
+        }
+        let frame = Frame {
+            points,
+            cells: Cells::Triangles(tris),
+            point_fields: Vec::new(),
+            cell_fields: vec![Field::new("wall", FieldData::Scalars(wall_id)), Field::new("wall_force", FieldData::Vectors(wall_force))],
+        };
+        vec![("walls".into(), frame)]
+    }
+
+    fn checkpoint(&self) -> serde_json::Value {
+        let s = State {
+            poses: self.walls.iter().map(|w| w.pose).collect(),
+            hist: self.hist.clone(),
+            prev_force: self.prev_force.clone(),
+            prev_torque: self.prev_torque.clone(),
+            energy: self.energy,
+            last_step: self.last_step,
+            loads: self.loads.clone(),
+            samples: self.handle().samples(),
+        };
+        serde_json::to_value(&s).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
+        let s: State = serde_json::from_value(state.clone()).map_err(|e| format!("walls state unreadable: {e}"))?;
+        if s.poses.len() != self.walls.len() {
+            return Err(format!("checkpoint has {} walls, this simulation {}", s.poses.len(), self.walls.len()));
+        }
+        for (w, p) in self.walls.iter_mut().zip(&s.poses) {
+            w.pose = *p;
+            w.update_transform();
+        }
+        self.hist = s.hist;
+        self.prev_force = s.prev_force;
+        self.prev_torque = s.prev_torque;
+        self.energy = s.energy;
+        self.last_step = s.last_step;
+        self.loads = s.loads;
+        let mut sh = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        sh.samples = s.samples;
+        sh.loads.clone_from(&self.loads);
+        sh.poses = self.walls.iter().map(|w| w.pose).collect();
+        Ok(())
+    }
+}
