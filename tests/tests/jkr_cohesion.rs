@@ -145,15 +145,17 @@ fn zero_surface_energy_is_plain_hertz_mindlin() {
     }
 }
 
-fn impact(v: f64) -> (bool, f64) {
-    // Two spheres approaching at relative speed v (no damping, no friction, no gravity).
-    let gap = 2e-7;
-    let scene = Scene::from_toml(&format!(
+/// Spheres of the reference example (soft material, radius R, no gravity) with JKR of
+/// surface energy `gamma`, restitution `e`, friction `mu` and rolling friction `mu_r`
+/// (EPSD2 when > 0), at `positions` with `velocities` (TOML arrays).
+fn jkr_scene(positions: &str, velocities: &str, e: f64, mu: f64, mu_r: f64, gamma: f64) -> Scene {
+    let rolling = if mu_r > 0.0 { r#"rolling = { model = "epsd2" }"# } else { "" };
+    Scene::from_toml(&format!(
         r#"
 gravity = [0.0, 0.0, 0.0]
 [domain]
-lo = [-0.01, -0.01, -0.01]
-hi = [0.01, 0.01, 0.01]
+lo = [-0.05, -0.05, -0.05]
+hi = [0.05, 0.05, 0.05]
 [run]
 dt = 2e-7
 [[material]]
@@ -166,26 +168,32 @@ name = "p"
 material = "soft"
 [[interaction]]
 materials = ["soft", "soft"]
-restitution = 1.0
-static_friction = 0.0
+restitution = {e}
+static_friction = {mu}
+rolling_friction = {mu_r}
 [contact.default]
 normal = {{ model = "hertz" }}
 damping = {{ model = "restitution" }}
 tangential = {{ model = "mindlin" }}
-cohesion = {{ model = "jkr", surface_energy = {GAMMA} }}
+cohesion = {{ model = "jkr", surface_energy = {gamma} }}
+{rolling}
 [[particles]]
 kind = "list"
 type = "p"
 radius = {R}
-positions = [[{x0}, 0.0, 0.0], [{x1}, 0.0, 0.0]]
-velocities = [[{vh}, 0.0, 0.0], [{mvh}, 0.0, 0.0]]
-"#,
-        x0 = -(R + gap / 2.0),
-        x1 = R + gap / 2.0,
-        vh = v / 2.0,
-        mvh = -v / 2.0,
+positions = [{positions}]
+velocities = [{velocities}]
+"#
     ))
-    .unwrap();
+    .unwrap()
+}
+
+fn impact(v: f64) -> (bool, f64) {
+    // Two spheres approaching at relative speed v (no damping, no friction, no gravity).
+    let gap = 2e-7;
+    let (x0, x1) = (-(R + gap / 2.0), R + gap / 2.0);
+    let positions = format!("[{x0}, 0.0, 0.0], [{x1}, 0.0, 0.0]");
+    let scene = jkr_scene(&positions, &format!("[{}, 0.0, 0.0], [{}, 0.0, 0.0]", v / 2.0, -v / 2.0), 1.0, 0.0, 0.0, GAMMA);
     let mut sim = Simulation::from_scene(&scene, &registry()).unwrap();
     for _ in 0..100_000 {
         sim.step().unwrap();
@@ -250,42 +258,7 @@ fn cluster_scene(n: usize, seed: u64, e: f64) -> Scene {
         positions += &format!("[{x}, {}, {}],", rng.range(-1e-5, 1e-5), rng.range(-1e-5, 1e-5));
         velocities += &format!("[{}, {}, {}],", rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05));
     }
-    Scene::from_toml(&format!(
-        r#"
-gravity = [0.0, 0.0, 0.0]
-[domain]
-lo = [-0.05, -0.05, -0.05]
-hi = [0.05, 0.05, 0.05]
-[run]
-dt = 2e-7
-[[material]]
-name = "soft"
-youngs_modulus = 1e7
-poisson = 0.3
-density = 2500.0
-[[particle_type]]
-name = "p"
-material = "soft"
-[[interaction]]
-materials = ["soft", "soft"]
-restitution = {e}
-static_friction = 0.5
-rolling_friction = 0.01
-[contact.default]
-normal = {{ model = "hertz" }}
-damping = {{ model = "restitution" }}
-tangential = {{ model = "mindlin" }}
-rolling = {{ model = "epsd2" }}
-cohesion = {{ model = "jkr", surface_energy = 0.5 }}
-[[particles]]
-kind = "list"
-type = "p"
-radius = {R}
-positions = [{positions}]
-velocities = [{velocities}]
-"#
-    ))
-    .unwrap()
+    jkr_scene(&positions, &velocities, e, 0.5, 0.01, 0.5)
 }
 
 proptest::proptest! {
