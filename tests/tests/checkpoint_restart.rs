@@ -109,3 +109,28 @@ fn checkpoint_of_another_scene_is_rejected() {
     assert_eq!(b.step_count(), 0, "the simulation is unchanged");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn checkpoint_with_a_corrupt_pair_list_is_rejected() {
+    // The pair loop trusts every neighbour index of the list; one read from a file is
+    // checked first, so an index beyond the particles is an error, not a crash.
+    let dir = scratch("corrupt");
+    let path = dir.join("checkpoint.json");
+    let scene = pile_scene();
+    let mut a = simulation(&scene);
+    a.run_steps(10).unwrap();
+    a.save_checkpoint(&path).unwrap();
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let neighbours = json["search"]["list"]["neighbours"].as_array_mut().expect("the list is stored");
+    assert!(!neighbours.is_empty());
+    neighbours[0] = serde_json::json!(1_000_000);
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let mut b = simulation(&scene);
+    match b.restore_checkpoint(&path) {
+        Err(RunError::Checkpoint { message, .. }) => assert!(message.contains("corrupt"), "says why: {message}"),
+        Err(e) => panic!("expected RunError::Checkpoint, got {e}"),
+        Ok(()) => panic!("a corrupt pair list must be rejected"),
+    }
+    assert_eq!(b.step_count(), 0, "the simulation is unchanged");
+    let _ = std::fs::remove_dir_all(&dir);
+}

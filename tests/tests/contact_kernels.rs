@@ -6,6 +6,7 @@
 //! sections 1.2 to 1.4 (HM-1, HM-2) and 2.1 to 2.3 (rolling).
 
 use dem_core::contact::EffectSpec;
+use dem_core::contact::batch::{ContactBatch, LANES, PairInput};
 use dem_core::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry, Interaction, LawSpec, PairProperties, Scene, Vec3};
 use proptest::prelude::*;
 use tests::*;
@@ -391,4 +392,112 @@ fn scene_laws_use_the_fast_path() {
         .build();
     let sim = simulation(&scene);
     assert!(sim.law(0, 0).expect("law of type 0 with itself").is_fast());
+}
+
+/// The batch kernel against the per-pair pipeline: forces, torques, histories, losses.
+fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6])], dt: f64) -> Result<(), TestCaseError> {
+    let (params, rolling) = law.batch_params().expect("core laws batch");
+    let mut batch = ContactBatch::default();
+    for (l, (input, state)) in inputs.iter().enumerate() {
+        batch.set_params(l, &params);
+        batch.set(l, input, &state[..law.state_len()]);
+    }
+    batch.evaluate(rolling, dt);
+    for (l, (p, state)) in inputs.iter().enumerate() {
+        let d = p.delta;
+        let (v_i, w_i, w_j) = (p.dv, p.w_i, p.w_j);
+        let kin = ContactKinematics::between(
+            d,
+            d.norm(),
+            p.r_i,
+            p.r_j,
+            1.0 / p.inv_mass_sum,
+            1.0 / p.inv_inertia_sum,
+            &v_i,
+            &Vec3::zeros(),
+            &w_i,
+            &w_j,
+            dt,
+        )
+        .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+        let mut st = state[..law.state_len()].to_vec();
+        let load = law.evaluate(&kin, &mut st);
+        prop_assert_eq!(batch.active[l], load.active, "lane {}: active", l);
+        for (c, s) in st.iter().enumerate() {
+            prop_assert_eq!(batch.state[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
+        }
+        if !load.active {
+            continue;
+        }
+        let f = kin.normal * load.normal_force() + load.tangential;
+        let nxt = kin.normal.cross(&load.tangential);
+        let (ti, tj) = (load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
+        let lane = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        let bits = |v: Vec3| v.map(f64::to_bits);
+        prop_assert_eq!(bits(lane(&batch.force)), bits(f), "lane {}: force", l);
+        prop_assert_eq!(bits(lane(&batch.torque_i)), bits(ti), "lane {}: torque on i", l);
+        prop_assert_eq!(bits(lane(&batch.torque_j)), bits(tj), "lane {}: torque on j", l);
+        prop_assert_eq!(batch.damping_loss[l].to_bits(), load.damping_loss.to_bits(), "lane {}: damping loss", l);
+        prop_assert_eq!(batch.friction_loss[l].to_bits(), load.friction_loss.to_bits(), "lane {}: friction loss", l);
+    }
+    Ok(())
+}
+
+fn vec3_in(r: f64) -> impl Strategy<Value = Vec3> {
+    (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+}
+
+/// A random pair: overlaps from -2 % to 5 % of the smaller radius, any direction,
+/// velocities and spins, and a history that is zero, small or large.
+fn pair_input() -> impl Strategy<Value = (PairInput, [f64; 6])> {
+    (
+        (1e-4f64..1e-2, 1e-4f64..1e-2, -0.02f64..0.05, vec3_in(1.0)),
+        (vec3_in(2.0), vec3_in(50.0), vec3_in(50.0), vec3_in(2.0), vec3_in(50.0), vec3_in(50.0)),
+        (0usize..3, vec3_in(1e-4), vec3_in(1e-3)),
+    )
+        .prop_map(|((r_i, r_j, rel, dir), (dv, w_i, w_j, dvp, wip, wjp), (h, s, m))| {
+            let dir = if dir.norm() > 1e-3 { dir.normalize() } else { Vec3::z() };
+            let delta = dir * (r_i + r_j - rel * r_i.min(r_j));
+            let (m_i, m_j) = (GLASS.sphere_mass(r_i), GLASS.sphere_mass(r_j));
+            let scale = [0.0, 1e-3, 1.0][h];
+            let state = [s.x, s.y, s.z, m.x, m.y, m.z].map(|x| x * scale);
+            let input = PairInput {
+                delta,
+                r_i,
+                r_j,
+                inv_mass_sum: 1.0 / m_i + 1.0 / m_j,
+                inv_inertia_sum: 1.0 / (0.4 * m_i * r_i * r_i) + 1.0 / (0.4 * m_j * r_j * r_j),
+                dv,
+                w_i,
+                w_j,
+                dv_pred: dvp,
+                w_i_pred: wip,
+                w_j_pred: wjp,
+            };
+            (input, state)
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Every lane of a full batch equals `ContactLaw::evaluate` on the same pair, bit for
+    /// bit, for every core law variant (whichever SIMD level the CPU runs).
+    #[test]
+    fn batch_kernel_equals_pipeline(
+        variant in 0usize..6,
+        restitution in 0.05f64..1.0,
+        mu in 0.0f64..1.2,
+        mu_r in 0.0f64..0.3,
+        inputs in proptest::collection::vec(pair_input(), LANES),
+    ) {
+        let mut spec = match variant / 2 {
+            0 => LawSpec::default(),
+            1 => LawSpec::with_rolling("constant_torque"),
+            _ => LawSpec::with_rolling("epsd2"),
+        };
+        spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
+        let law = law(&spec, &glass_pair(restitution, mu, mu_r));
+        check_batch_against_pipeline(&law, &inputs, 1e-7)?;
+    }
 }

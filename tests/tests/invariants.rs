@@ -196,43 +196,62 @@ proptest! {
     }
 }
 
-#[test]
-fn many_blocks_bit_identical_for_one_and_two_threads() {
-    // Reference 7, item 15, with enough particles (1500, three blocks of 512) for the
-    // parallel loops to split: a frictional gas with EPSD2 rolling in a periodic box, 150
-    // steps, 1 and 2 threads give bit-identical states and energy budgets.
-    let run = |threads: usize| {
-        let mut rng = SplitMix64::new(7);
-        let (n, spacing) = (12usize, 2.001e-3);
-        let mut positions = Vec::new();
-        let mut velocities = Vec::new();
-        for iz in 0..11 {
-            for iy in 0..n {
-                for ix in 0..n {
-                    if positions.len() < 1500 {
-                        positions.push([ix, iy, iz].map(|i| (i as f64 + 0.5) * spacing + rng.range(-2e-6, 2e-6)));
-                        velocities.push([0; 3].map(|_| rng.range(-1.0, 1.0)));
-                    }
+/// A frictional gas of 1500 glass spheres in a periodic box (three blocks of rows and
+/// pairs that wrap around the box, so every phase of the pair loop runs), after 150
+/// steps.
+fn periodic_gas(threads: usize, law: LawSpec, batched: bool) -> Simulation {
+    let mut rng = SplitMix64::new(7);
+    let (n, spacing) = (12usize, 2.001e-3);
+    let mut positions = Vec::new();
+    let mut velocities = Vec::new();
+    for iz in 0..11 {
+        for iy in 0..n {
+            for ix in 0..n {
+                if positions.len() < 1500 {
+                    positions.push([ix, iy, iz].map(|i| (i as f64 + 0.5) * spacing + rng.range(-2e-6, 2e-6)));
+                    velocities.push([0; 3].map(|_| rng.range(-1.0, 1.0)));
                 }
             }
         }
-        let l = spacing * n as f64;
-        let mut sim = SceneBuilder::new()
-            .material(&GLASS)
-            .interaction(&GLASS, &GLASS, 0.6, 0.4, 0.1)
-            .law(LawSpec::with_rolling("epsd2"))
-            .domain([0.0; 3], [l; 3], [true; 3])
-            .threads(threads)
-            .list("glass", 1e-3, positions, velocities, false)
-            .simulation();
-        sim.run_steps(150).unwrap();
-        assert!(sim.contacts().len() > 50, "the gas collides");
-        sim
-    };
-    let (a, b) = (run(1), run(2));
+    }
+    let l = spacing * n as f64;
+    let sim = SceneBuilder::new()
+        .material(&GLASS)
+        .interaction(&GLASS, &GLASS, 0.6, 0.4, 0.1)
+        .law(law)
+        .domain([0.0; 3], [l; 3], [true; 3])
+        .threads(threads)
+        .list("glass", 1e-3, positions, velocities, false)
+        .simulation();
+    let mut sim = if batched { sim } else { sim.without_batching() };
+    sim.run_steps(150).unwrap();
+    assert!(sim.contacts().len() > 50, "the gas collides");
+    sim
+}
+
+#[test]
+fn many_blocks_bit_identical_for_one_and_two_threads() {
+    // Reference 7, item 15, with enough particles for the parallel loops to split: 1 and
+    // 2 threads give bit-identical states and energy budgets.
+    let (a, b) = (periodic_gas(1, LawSpec::with_rolling("epsd2"), true), periodic_gas(2, LawSpec::with_rolling("epsd2"), true));
     assert_eq!(b.threads(), 2);
     for id in 0..1500 {
         assert_eq!(bits(&a, id), bits(&b, id), "particle {id}: 1 and 2 threads differ");
     }
     assert_eq!(a.energy(), b.energy(), "energy budgets differ");
+}
+
+#[test]
+fn batched_kernel_equals_the_effect_pipeline() {
+    // The SIMD batch kernel mirrors the effect files operation by operation: whole runs
+    // with and without batching end bit-identical, for every core law variant.
+    for (rolling, limit_force) in [(None, false), (Some("constant_torque"), false), (Some("epsd2"), false), (Some("epsd2"), true)] {
+        let mut law = rolling.map_or_else(LawSpec::default, LawSpec::with_rolling);
+        law.damping = Some(dem_core::contact::EffectSpec::new("restitution").with("limit_force", limit_force));
+        let (a, b) = (periodic_gas(1, law.clone(), true), periodic_gas(2, law, false));
+        for id in 0..1500 {
+            assert_eq!(bits(&a, id), bits(&b, id), "{rolling:?} limit_force {limit_force}: particle {id} differs");
+        }
+        assert_eq!(a.energy(), b.energy(), "{rolling:?}: energy budgets differ");
+    }
 }

@@ -54,8 +54,12 @@ fn check(periodic: [bool; 3], reach: f64, seed: u64) {
     let expected = brute_force(&domain, &pos, &radius, reach + skin);
     assert!(!expected.is_empty());
     assert_eq!(listed, expected, "the list equals the brute-force pair set (periodic {periodic:?}, reach {reach})");
-    // The transpose holds each pair once, under its second particle.
-    assert_eq!(search.list.col_pairs.len(), search.list.len());
+    // Rows are sorted and every j is above its row (the half list the pair loop relies on).
+    assert!(firsts.iter().zip(&search.list.neighbours).all(|(&i, &j)| j > i));
+    for i in 0..pos.len() {
+        let row = &search.list.neighbours[search.list.offsets[i] as usize..search.list.offsets[i + 1] as usize];
+        assert!(row.windows(2).all(|w| w[0] < w[1]), "row {i} is sorted");
+    }
     // Periodic images: x_i - x_j + shift is the minimum image.
     if domain.any_periodic() {
         let shifts = domain.image_shifts();

@@ -7,6 +7,7 @@
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use dem_core::bench_scenes::{settled_bed_cached, tiled_bed};
+use dem_core::contact::batch::{ContactBatch, LANES, PairInput};
 use dem_core::contact::{ContactKinematics, ContactLaw, LawSpec};
 use dem_core::domain::Domain;
 use dem_core::neighbour::NeighbourSearch;
@@ -47,6 +48,34 @@ fn contact_kernel(c: &mut Criterion) {
         let mut state = vec![1e-7, -2e-7, 0.0, 1e-9, 0.0, -1e-9];
         g.bench_function(name, |b| b.iter(|| black_box(law.evaluate(black_box(&kin), &mut state))));
     }
+    g.finish();
+    // The same contact 8 times through the SIMD batch kernel (per-contact throughput).
+    let (params, rolling) = fast.batch_params().unwrap();
+    let input = PairInput {
+        delta: Vec3::new(0.0, 0.0, 1.899e-3),
+        r_i: r,
+        r_j: r,
+        inv_mass_sum: 2.0 / m,
+        inv_inertia_sum: 2.0 / (0.4 * m * r * r),
+        dv: Vec3::new(1e-3, 2e-3, -1e-3),
+        w_i: Vec3::new(0.1, -0.2, 0.3),
+        w_j: Vec3::zeros(),
+        dv_pred: Vec3::new(1e-3, 2e-3, -1e-3),
+        w_i_pred: Vec3::new(0.1, -0.2, 0.3),
+        w_j_pred: Vec3::zeros(),
+    };
+    let mut batch = ContactBatch::default();
+    for l in 0..LANES {
+        batch.set_params(l, &params);
+        batch.set(l, &input, &[1e-7, -2e-7, 0.0, 1e-9, 0.0, -1e-9]);
+    }
+    let mut g = c.benchmark_group("contact");
+    g.throughput(Throughput::Elements(LANES as u64));
+    g.bench_function("hertz_mindlin_epsd2_batch8", |b| {
+        b.iter(|| {
+            black_box(&mut batch).evaluate(rolling, 2e-6);
+        })
+    });
     g.finish();
 }
 

@@ -53,6 +53,7 @@ pub mod material;
 pub mod math;
 pub mod neighbour;
 pub mod output;
+mod pair_pass;
 pub mod particles;
 pub mod provider;
 pub mod rng;

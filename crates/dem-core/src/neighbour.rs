@@ -56,19 +56,14 @@ impl CellGrid {
     }
 }
 
-/// The half pair list (i < j in the current dense order) in compressed rows, with its
-/// transpose so that forces can be gathered per particle in a fixed order.
+/// The half pair list (i < j in the current dense order) in compressed rows, each row
+/// sorted by j.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairList {
     /// Row `i` is `neighbours[offsets[i]..offsets[i + 1]]` (all j > i).
     pub offsets: Vec<u32>,
     /// Second particle of each pair.
     pub neighbours: Vec<u32>,
-    /// Column `j` is `col_pairs[col_offsets[j]..col_offsets[j + 1]]`: the pair indices
-    /// whose second particle is j, ascending.
-    pub col_offsets: Vec<u32>,
-    /// Pair indices by second particle.
-    pub col_pairs: Vec<u32>,
     /// Periodic image of each pair (empty without periodic axes): x_i - x_j +
     /// `Domain::image_shift(images[k])` is the pair's shortest separation. Positions are
     /// wrapped only at builds, so the image found at a build stays right until the next.
@@ -100,6 +95,21 @@ impl PairList {
             domain.minimum_image(&mut d);
             self.images.push(domain.image_code(&raw, &d));
         }
+    }
+
+    /// Whether the list is well formed for `n` particles: n + 1 ascending offsets ending
+    /// at the number of pairs, every j above its row and below n (the pair loop relies on
+    /// it; checked when a list comes from a file).
+    pub fn is_consistent(&self, n: usize) -> bool {
+        self.offsets.len() == n + 1
+            && self.offsets.first() == Some(&0)
+            && self.offsets.windows(2).all(|w| w[0] <= w[1])
+            && *self.offsets.last().unwrap() as usize == self.neighbours.len()
+            && (self.images.is_empty() || self.images.len() == self.neighbours.len())
+            && self.images.iter().all(|&c| c < 27)
+            && (0..n).all(|i| {
+                self.neighbours[self.offsets[i] as usize..self.offsets[i + 1] as usize].iter().all(|&j| j as usize > i && (j as usize) < n)
+            })
     }
 
     /// First particle of every pair (expanded from the rows).
@@ -285,22 +295,6 @@ impl NeighbourSearch {
             if periodic {
                 list.images.extend(nb.iter().map(|p| p.1));
             }
-        }
-        // Transpose: pairs by second particle, ascending pair index.
-        list.col_offsets.clear();
-        list.col_offsets.resize(n + 1, 0);
-        for &j in &list.neighbours {
-            list.col_offsets[j as usize + 1] += 1;
-        }
-        for j in 0..n {
-            list.col_offsets[j + 1] += list.col_offsets[j];
-        }
-        let mut fill = list.col_offsets.clone();
-        list.col_pairs.clear();
-        list.col_pairs.resize(list.neighbours.len(), 0);
-        for (k, &j) in list.neighbours.iter().enumerate() {
-            list.col_pairs[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
         }
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);

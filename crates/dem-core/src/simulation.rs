@@ -2,10 +2,11 @@
 //!
 //! One step (velocity Verlet, as LIGGGHTS `nve/sphere`): half kick of v and w with the
 //! last forces, drift of x; rebuild the pair list if some particle moved more than half
-//! the skin; contact forces per pair (in parallel, into a per-pair buffer); gather per
-//! particle in a fixed order (so 1 or 2 threads give bit-identical results); forces of
-//! the providers (walls, bonds); second half kick; stability check.
+//! the skin; contact forces of every pair, summed per particle in an order that does
+//! not depend on the thread count (see `pair_pass`); forces of the providers (walls,
+//! bonds); gravity and the second half kick; stability check.
 
+use crate::contact::batch::{BatchParams, BatchRolling};
 use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
@@ -16,6 +17,7 @@ use crate::neighbour::{BLOCK, NeighbourSearch};
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
 use crate::output::{FrameSeries, write_atomic};
+use crate::pair_pass::{Bodies, PairContext, PairData, Schedule, Sink};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
 use crate::scene::Scene;
@@ -24,130 +26,6 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// Forces of one pair: on i (j receives -f), and the torques on i and on j.
-#[derive(Clone, Copy, Debug, Default)]
-struct PairOut {
-    f: Vec3,
-    ti: Vec3,
-    tj: Vec3,
-}
-
-/// Read-only particle arrays the pair loop needs.
-struct Bodies<'a> {
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    omega: &'a [Vec3],
-    vel_pred: &'a [Vec3],
-    omega_pred: &'a [Vec3],
-    radius: &'a [f64],
-    kind: &'a [u16],
-    inv_mass: &'a [f64],
-    inv_inertia: &'a [f64],
-}
-
-/// Force sums the one-thread pair loop adds into directly.
-struct Scatter<'a> {
-    force: &'a mut [Vec3],
-    torque: &'a mut [Vec3],
-    coordination: &'a mut [u32],
-}
-
-/// What the pair loop reads besides the particles.
-struct PairContext<'a> {
-    offsets: &'a [u32],
-    neighbours: &'a [u32],
-    images: &'a [u8],
-    shifts: [Vec3; 27],
-    laws: &'a [ContactLaw],
-    law_index: &'a [u16],
-    ntypes: usize,
-    stride: usize,
-    periodic: bool,
-    dt: f64,
-    /// Largest reach of any law [m].
-    reach: f64,
-}
-
-impl PairContext<'_> {
-    /// Contact forces of the pairs of rows `i0..i1`: into `out`/`touch` (local pair
-    /// indices), and, with `scatter`, added to both particles at once. Returns the
-    /// energy dissipated by damping and by friction.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn block(
-        &self,
-        p: &Bodies,
-        i0: usize,
-        i1: usize,
-        out: &mut [PairOut],
-        touch: &mut [u8],
-        state: &mut [f64],
-        mut scatter: Option<&mut Scatter>,
-    ) -> (f64, f64) {
-        let (offsets, stride) = (self.offsets, self.stride);
-        let base = offsets[i0] as usize;
-        let (mut dl, mut fl) = (0.0, 0.0);
-        for i in i0..i1 {
-            let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
-            for k in offsets[i] as usize..offsets[i + 1] as usize {
-                let j = self.neighbours[k] as usize;
-                let lk = k - base;
-                let mut d = xi - p.pos[j];
-                if self.periodic {
-                    d += self.shifts[self.images[k] as usize];
-                }
-                let d2 = d.norm_squared();
-                let rj = p.radius[j];
-                let rs = ri + rj;
-                // Out of range of every law: the contact (if any) ended, drop its history.
-                // `touch` says whether it was in contact at the last evaluation.
-                if d2 >= (rs + self.reach) * (rs + self.reach) {
-                    if touch[lk] != 0 {
-                        touch[lk] = 0;
-                        state[lk * stride..(lk + 1) * stride].iter_mut().for_each(|x| *x = 0.0);
-                    }
-                    continue;
-                }
-                let law = &self.laws[self.law_index[ki * self.ntypes + p.kind[j] as usize] as usize];
-                let st = &mut state[lk * stride..lk * stride + law.state_len()];
-                let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
-                if d2 >= (rs + reach) * (rs + reach) {
-                    touch[lk] = 0;
-                    st.iter_mut().for_each(|x| *x = 0.0);
-                    continue;
-                }
-                let dist = d2.sqrt();
-                let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
-                let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
-                let kin =
-                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)
-                        .with_prediction([&p.vel_pred[i], &p.vel_pred[j], &p.omega_pred[i], &p.omega_pred[j]]);
-                let load = law.evaluate(&kin, st);
-                if !load.active {
-                    touch[lk] = 0;
-                    continue;
-                }
-                let f = kin.normal * load.normal_force() + load.tangential;
-                let nxt = kin.normal.cross(&load.tangential);
-                let po = PairOut { f, ti: load.rolling_torque - nxt * kin.lever_i, tj: -load.rolling_torque - nxt * kin.lever_j };
-                if let Some(s) = scatter.as_deref_mut() {
-                    s.force[i] += po.f;
-                    s.force[j] -= po.f;
-                    s.torque[i] += po.ti;
-                    s.torque[j] += po.tj;
-                    s.coordination[i] += 1;
-                    s.coordination[j] += 1;
-                }
-                out[lk] = po;
-                touch[lk] = 1;
-                dl += load.damping_loss;
-                fl += load.friction_loss;
-            }
-        }
-        (dl, fl)
-    }
-}
 
 /// The stable time-step limit and what sets it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -232,7 +110,10 @@ pub struct Simulation {
     search: NeighbourSearch,
     state: Vec<f64>,
     touch: Vec<u8>,
-    pair_out: Vec<PairOut>,
+    pair_force: Vec<Vec3>,
+    schedule: Schedule,
+    batch: Vec<Option<BatchParams>>,
+    batch_rolling: BatchRolling,
     ext_force: Vec<Vec3>,
     ext_torque: Vec<Vec3>,
     vel_pred: Vec<Vec3>,
@@ -300,6 +181,7 @@ impl Simulation {
             }
         }
         let stride = laws.iter().map(|l| l.state_len()).max().unwrap_or(0);
+        let (batch, batch_rolling) = Self::batch_plan(&laws);
         let mut particles = Particles::default();
         for p in &new {
             particles.push(p, materials.materials()[type_material[p.kind as usize]].density)?;
@@ -373,7 +255,10 @@ impl Simulation {
             search: NeighbourSearch::new(skin, reach),
             state: Vec::new(),
             touch: Vec::new(),
-            pair_out: Vec::new(),
+            pair_force: Vec::new(),
+            schedule: Schedule::default(),
+            batch,
+            batch_rolling,
             ext_force: Vec::new(),
             ext_torque: Vec::new(),
             vel_pred: Vec::new(),
@@ -394,6 +279,21 @@ impl Simulation {
             Ok::<(), ConfigError>(())
         })?;
         Ok(sim)
+    }
+
+    /// Which laws run through the batched kernel: the core laws with the rolling model
+    /// of the first of them (laws with another rolling model run pair by pair).
+    fn batch_plan(laws: &[ContactLaw]) -> (Vec<Option<BatchParams>>, BatchRolling) {
+        let rolling = laws.iter().find_map(|l| l.batch_params()).map_or(BatchRolling::None, |(_, r)| r);
+        let batch = laws.iter().map(|l| l.batch_params().filter(|(_, r)| *r == rolling).map(|(p, _)| p)).collect();
+        (batch, rolling)
+    }
+
+    /// Runs every contact through its law's effect list, one pair at a time, instead of
+    /// the batched kernel (to check one against the other; results are bit-identical).
+    pub fn without_batching(mut self) -> Self {
+        self.batch.iter_mut().for_each(|b| *b = None);
+        self
     }
 
     fn check_dt(dt: f64, limit: &TimeStepLimit, allow: bool) -> Result<(), ConfigError> {
@@ -597,14 +497,14 @@ impl Simulation {
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
-        self.pair_out = vec![PairOut::default(); npairs];
+        self.pair_force = vec![Vec3::zeros(); npairs];
+        self.schedule = Schedule::new(&self.search.list);
     }
 
-    /// Contact forces of every pair, gathered per particle, plus gravity and providers.
-    /// With `account` the dissipated energy is added to the budget.
+    /// Contact forces of every pair, summed per particle. With `account` the dissipated
+    /// energy is added to the budget.
     fn pair_forces(&mut self, account: bool) {
         let n = self.particles.len();
-        let scatter = self.threads == 1;
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
             self.vel_pred.clone_from(&self.particles.vel);
@@ -619,7 +519,7 @@ impl Simulation {
             stride,
             state,
             touch,
-            pair_out,
+            pair_force,
             domain,
             dt,
             vel_pred,
@@ -627,11 +527,12 @@ impl Simulation {
             ..
         } = self;
         let ctx = PairContext {
-            offsets: &search.list.offsets,
-            neighbours: &search.list.neighbours,
-            images: &search.list.images,
+            list: &search.list,
+            schedule: &self.schedule,
             shifts: domain.image_shifts(),
             laws,
+            batch: &self.batch,
+            rolling: self.batch_rolling,
             law_index,
             ntypes: *ntypes,
             stride: *stride,
@@ -639,52 +540,26 @@ impl Simulation {
             dt: *dt,
             reach: search.reach,
         };
-        let offsets = ctx.offsets;
-        let nblocks = n.div_ceil(BLOCK);
-        let mut jobs = Vec::with_capacity(nblocks);
-        let (mut out_rest, mut touch_rest, mut state_rest) = (&mut pair_out[..], &mut touch[..], &mut state[..]);
-        for b in 0..nblocks {
-            let (i0, i1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
-            let len = (offsets[i1] - offsets[i0]) as usize;
-            let (o, ro) = std::mem::take(&mut out_rest).split_at_mut(len);
-            let (t, rt) = std::mem::take(&mut touch_rest).split_at_mut(len);
-            let (s, rs) = std::mem::take(&mut state_rest).split_at_mut(len * ctx.stride);
-            out_rest = ro;
-            touch_rest = rt;
-            state_rest = rs;
-            jobs.push((i0, i1, o, t, s));
-        }
-        let losses: Vec<(f64, f64)> = if scatter {
-            // One thread: add each pair's force to both particles at once. Per particle
-            // this sums the pairs where it is second (ascending), then its own row:
-            // exactly the order of `gather`, so the result is bit-identical.
-            let (pos, vel, omega, radius, kind, inv_mass, inv_inertia) =
-                (&p.pos, &p.vel, &p.omega, &p.radius, &p.kind, &p.inv_mass, &p.inv_inertia);
-            let bodies = Bodies { pos, vel, omega, vel_pred, omega_pred, radius, kind, inv_mass, inv_inertia };
-            p.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-            p.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
-            p.coordination.iter_mut().for_each(|c| *c = 0);
-            let mut sums = Scatter { force: &mut p.force, torque: &mut p.torque, coordination: &mut p.coordination };
-            jobs.into_iter().map(|(i0, i1, o, t, s)| ctx.block(&bodies, i0, i1, o, t, s, Some(&mut sums))).collect()
-        } else {
-            let bodies = Bodies {
-                pos: &p.pos,
-                vel: &p.vel,
-                omega: &p.omega,
-                vel_pred,
-                omega_pred,
-                radius: &p.radius,
-                kind: &p.kind,
-                inv_mass: &p.inv_mass,
-                inv_inertia: &p.inv_inertia,
-            };
-            jobs.into_par_iter().map(|(i0, i1, o, t, s)| ctx.block(&bodies, i0, i1, o, t, s, None)).collect()
+        p.force.par_iter_mut().for_each(|f| *f = Vec3::zeros());
+        p.torque.par_iter_mut().for_each(|t| *t = Vec3::zeros());
+        p.coordination.par_iter_mut().for_each(|c| *c = 0);
+        let bodies = Bodies {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            vel_pred,
+            omega_pred,
+            radius: &p.radius,
+            kind: &p.kind,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
         };
+        let pairs = PairData { base: 0, touch, state, force: pair_force };
+        let sums = Sink { base: 0, force: &mut p.force, torque: &mut p.torque, coordination: &mut p.coordination };
+        let (dl, fl) = ctx.run(&bodies, pairs, sums);
         if account {
-            for (dl, fl) in losses {
-                self.damping_loss += dl;
-                self.friction_loss += fl;
-            }
+            self.damping_loss += dl;
+            self.friction_loss += fl;
         }
     }
 
@@ -715,13 +590,11 @@ impl Simulation {
         }
     }
 
-    /// Sums pair forces per particle in a fixed order, adds gravity and the providers'
-    /// forces; with `kick = Some(dt / 2)` it also applies the second half kick and
-    /// returns the first particle (dense index) whose state is unstable.
+    /// Adds gravity and the providers' forces to the contact sums; with `kick =
+    /// Some(dt / 2)` it also applies the second half kick and returns the first particle
+    /// (dense index) whose state is unstable.
     fn gather(&mut self, kick: Option<f64>) -> Option<usize> {
-        let summed = self.threads == 1;
-        let list = &self.search.list;
-        let (touch, out, g) = (&self.touch, &self.pair_out, self.gravity);
+        let g = self.gravity;
         let (ext_f, ext_t) = (&self.ext_force, &self.ext_torque);
         let has_ext = !ext_f.is_empty();
         let (dt, domain) = (self.dt, &self.domain);
@@ -731,34 +604,14 @@ impl Simulation {
             .force
             .par_chunks_mut(BLOCK)
             .zip(p.torque.par_chunks_mut(BLOCK))
-            .zip(p.coordination.par_chunks_mut(BLOCK))
             .zip(p.vel.par_chunks_mut(BLOCK))
             .zip(p.omega.par_chunks_mut(BLOCK))
             .enumerate()
-            .map(|(b, ((((fs, ts), cs), vs), ws))| {
+            .map(|(b, (((fs, ts), vs), ws))| {
                 let mut first_bad = None;
                 for o in 0..fs.len() {
                     let i = b * BLOCK + o;
-                    let (mut fi, mut ti, mut ci) = (fs[o], ts[o], cs[o]);
-                    if !summed {
-                        // Same order as the one-thread scatter: pairs where i is second, then i's row.
-                        (fi, ti, ci) = (Vec3::zeros(), Vec3::zeros(), 0);
-                        for q in list.col_offsets[i] as usize..list.col_offsets[i + 1] as usize {
-                            let k = list.col_pairs[q] as usize;
-                            if touch[k] != 0 {
-                                fi -= out[k].f;
-                                ti += out[k].tj;
-                                ci += 1;
-                            }
-                        }
-                        for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
-                            if touch[k] != 0 {
-                                fi += out[k].f;
-                                ti += out[k].ti;
-                                ci += 1;
-                            }
-                        }
-                    }
+                    let (mut fi, mut ti) = (fs[o], ts[o]);
                     fi += g * mass[i];
                     if has_ext {
                         fi += ext_f[i];
@@ -766,7 +619,6 @@ impl Simulation {
                     }
                     fs[o] = fi;
                     ts[o] = ti;
-                    cs[o] = ci;
                     if let Some(half) = kick {
                         vs[o] += fi * (inv_mass[i] * half);
                         ws[o] += ti * (inv_inertia[i] * half);
@@ -965,7 +817,7 @@ impl Simulation {
                 let mut d = p.pos[i] - p.pos[j];
                 self.domain.minimum_image(&mut d);
                 let n = d / d.norm();
-                let f = self.pair_out[k].f;
+                let f = self.pair_force[k];
                 let fn_ = n * n.dot(&f);
                 out.push(ContactRecord {
                     i: p.id[i],
@@ -1126,6 +978,9 @@ impl Simulation {
         if c.providers.len() != self.providers.len() {
             return Err(err(format!("holds {} force providers, the simulation has {}", c.providers.len(), self.providers.len())));
         }
+        if !c.search.list.is_consistent(c.particles.len()) || c.state.len() != c.search.list.len() * self.stride {
+            return Err(err("holds a pair list or contact history that does not fit its particles (corrupt file)".into()));
+        }
         for (p, s) in self.providers.iter_mut().zip(&c.providers) {
             p.restore(s).map_err(|m| err(format!("provider {}: {m}", p.name())))?;
         }
@@ -1152,13 +1007,23 @@ impl Simulation {
         Ok(())
     }
 
+    /// How the pair loop is split for threads: (blocks of rows, far pairs evaluated on
+    /// one thread after the parallel phases).
+    pub fn pair_blocks(&self) -> (usize, usize) {
+        (self.schedule.blocks(), self.schedule.far_pairs(&self.search.list))
+    }
+
     /// Bytes of memory per particle held by the particle arrays, the pair list, the
     /// contact history and the per-pair force buffer (measured from the current sizes).
     pub fn bytes_per_particle(&self) -> f64 {
         let n = self.particles.len().max(1) as f64;
         let pairs = self.search.list.len() as f64;
-        let particle = self.particles.bytes_per_particle() as f64 + 24.0 /* ref_pos */ + 1.0 /* frozen */ + 8.0 /* offsets, col_offsets */;
-        let per_pair = 4.0 /* neighbour */ + 4.0 /* col_pairs */ + 1.0 /* touch */ + 72.0 /* pair forces */ + 8.0 * self.stride as f64;
+        let particle = self.particles.bytes_per_particle() as f64
+            + 24.0 /* ref_pos */
+            + 1.0 /* frozen */
+            + 4.0 /* offsets */
+            + self.schedule.bytes_per_particle();
+        let per_pair = 4.0 /* neighbour */ + 1.0 /* touch */ + 24.0 /* pair force */ + 8.0 * self.stride as f64;
         particle + per_pair * pairs / n
     }
 }

@@ -1,3 +1,4 @@
+use super::batch::{BatchParams, BatchRolling};
 use super::damping::restitution::RestitutionDamping;
 use super::normal::hertz::HertzNormal;
 use super::rolling::constant_torque::ConstantTorqueRolling;
@@ -180,6 +181,27 @@ impl ContactLaw {
             tangential: params(spec.tangential.as_ref().unwrap(), pair)?,
             rolling,
         }))
+    }
+
+    /// The law's constants for a [`ContactBatch`](super::batch::ContactBatch), when it
+    /// is the core law (the fast path); `None` for any other law.
+    pub fn batch_params(&self) -> Option<(BatchParams, BatchRolling)> {
+        let f = self.fast.as_ref()?;
+        let (rolling, rolling_friction) = match &f.rolling {
+            FastRolling::None => (BatchRolling::None, 0.0),
+            FastRolling::ConstantTorque(r) => (BatchRolling::ConstantTorque, r.rolling_friction),
+            FastRolling::Epsd2(r) => (BatchRolling::Epsd2, r.rolling_friction),
+        };
+        let params = BatchParams {
+            e_eff: f.hertz.e_eff,
+            damping_prefactor: f.damping.prefactor,
+            limit_force: f.damping.limit_force,
+            g_eff: f.tangential.g_eff,
+            friction: f.tangential.friction,
+            tangential_prefactor: f.tangential.prefactor,
+            rolling_friction,
+        };
+        Some((params, rolling))
     }
 
     /// Turns the static fast path off (used to check that both paths agree).

@@ -5,6 +5,7 @@
 //! Adding an effect touches one file (the effect, its parameters and
 //! [`EffectFactory`] impl) plus one registration line (`r.add::<MyEffect>()`).
 
+pub mod batch;
 pub mod damping;
 mod effect;
 mod kinematics;

@@ -25,8 +25,8 @@ pub fn dashpot_prefactor(restitution: f64) -> f64 {
 /// clips the total normal force at zero (LIGGGHTS `limitForce`), which raises it.
 #[derive(Clone, Copy, Debug)]
 pub struct RestitutionDamping {
-    prefactor: f64,
-    limit_force: bool,
+    pub(crate) prefactor: f64,
+    pub(crate) limit_force: bool,
 }
 
 /// Parameters of `restitution` (the coefficient itself comes from the pair table).

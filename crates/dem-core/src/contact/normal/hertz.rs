@@ -9,7 +9,7 @@ use serde::Deserialize;
 /// stiffness S_n = 2 E* sqrt(R* overlap) is passed on for the damping stage.
 #[derive(Clone, Copy, Debug)]
 pub struct HertzNormal {
-    e_eff: f64,
+    pub(crate) e_eff: f64,
 }
 
 /// `hertz` takes no parameters: E* comes from the materials.

@@ -14,7 +14,7 @@ use serde::Deserialize;
 /// limited to what stops the relative rolling in this step, |M| <= |w| I* / dt.
 #[derive(Clone, Copy, Debug)]
 pub struct ConstantTorqueRolling {
-    rolling_friction: f64,
+    pub(crate) rolling_friction: f64,
 }
 
 /// `constant_torque` takes no parameters: mu_r comes from the pair table.

@@ -12,7 +12,7 @@ use serde::Deserialize;
 /// kept in the tangent plane as the contact rotates.
 #[derive(Clone, Copy, Debug)]
 pub struct Epsd2Rolling {
-    rolling_friction: f64,
+    pub(crate) rolling_friction: f64,
 }
 
 /// `epsd2` takes no parameters: mu_r comes from the pair table.

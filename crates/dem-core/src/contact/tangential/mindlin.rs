@@ -16,9 +16,9 @@ use serde::Deserialize;
 /// as the normal damping (EDEM).
 #[derive(Clone, Copy, Debug)]
 pub struct MindlinTangential {
-    g_eff: f64,
-    friction: f64,
-    prefactor: f64,
+    pub(crate) g_eff: f64,
+    pub(crate) friction: f64,
+    pub(crate) prefactor: f64,
 }
 
 /// Parameters of `mindlin`.

@@ -1,0 +1,439 @@
+//! The core law (hertz + restitution + mindlin + optional rolling) evaluated for
+//! [`LANES`] contacts at once.
+//!
+//! The per-pair pipeline reads and writes one contact at a time through
+//! [`ContactKinematics`](super::ContactKinematics) and [`ContactLoad`](super::ContactLoad);
+//! here the same arithmetic runs over structure-of-arrays lanes without branches, so
+//! the compiler emits SIMD code (2, 4 or 8 contacts per instruction). Every operation
+//! mirrors the effect files (`normal/hertz.rs`, `damping/restitution.rs`,
+//! `tangential/mindlin.rs`, `rolling/*.rs`) in the same order, so a batch gives
+//! bit-identical forces, torques, histories and losses to
+//! [`ContactLaw::evaluate`](super::ContactLaw::evaluate) (a property test checks it).
+//! Effects other than the core ones always take the per-pair path.
+//!
+//! ```
+//! use dem_core::contact::batch::{ContactBatch, PairInput};
+//! use dem_core::contact::{ContactKinematics, ContactLaw, EffectRegistry, LawSpec};
+//! use dem_core::{Material, Interaction, PairProperties, Vec3};
+//! let glass = Material::from_youngs("glass", 4.8e10, 0.2, 2800.0);
+//! let pair = PairProperties::new(&glass, &glass, &Interaction::new("glass", "glass", 0.5, 0.3, 0.01), false);
+//! let law = ContactLaw::build(&LawSpec::with_rolling("epsd2"), &pair, &EffectRegistry::with_core(), "law").unwrap();
+//! let (params, rolling) = law.batch_params().expect("the core law batches");
+//! let r = 1e-3;
+//! let m = 2800.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+//! let (v, w) = (Vec3::new(0.1, 0.0, -0.5), Vec3::new(0.0, 3.0, 0.0));
+//! let input = PairInput {
+//!     delta: Vec3::new(0.0, 0.0, 2.0 * r - 1e-6),
+//!     r_i: r,
+//!     r_j: r,
+//!     inv_mass_sum: 2.0 / m,
+//!     inv_inertia_sum: 2.0 / (0.4 * m * r * r),
+//!     dv: v,
+//!     w_i: w,
+//!     w_j: Vec3::zeros(),
+//!     dv_pred: v,
+//!     w_i_pred: w,
+//!     w_j_pred: Vec3::zeros(),
+//! };
+//! let mut batch = ContactBatch::default();
+//! batch.set_params(0, &params);
+//! batch.set(0, &input, &[0.0; 6]);
+//! batch.evaluate(rolling, 1e-7);
+//! // The same contact through the per-pair pipeline.
+//! let d = input.delta;
+//! let kin = ContactKinematics::between(d, d.norm(), r, r, m / 2.0, 0.2 * m * r * r, &v, &Vec3::zeros(), &w, &Vec3::zeros(), 1e-7);
+//! let mut state = [0.0; 6];
+//! let load = law.evaluate(&kin, &mut state);
+//! assert!(batch.active[0] && load.active);
+//! assert_eq!(batch.tangential(0), load.tangential);
+//! assert_eq!(batch.state[3][0], state[3]);
+//! ```
+
+use crate::math::Vec3;
+
+/// Contacts per batch: 8 fills an AVX-512 register of `f64`, and two of AVX2.
+pub const LANES: usize = 8;
+
+/// The rolling model of a batch (the law's other stages are always hertz,
+/// restitution and mindlin).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BatchRolling {
+    /// No rolling resistance.
+    None,
+    /// `constant_torque`.
+    ConstantTorque,
+    /// `epsd2`.
+    Epsd2,
+}
+
+/// The constants of one contact law, as a batch lane needs them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BatchParams {
+    /// E* [Pa].
+    pub e_eff: f64,
+    /// Normal dashpot prefactor 2 sqrt(5/6) |beta|.
+    pub damping_prefactor: f64,
+    /// Clip the normal force at zero (restitution `limit_force`).
+    pub limit_force: bool,
+    /// G* [Pa].
+    pub g_eff: f64,
+    /// Static friction coefficient.
+    pub friction: f64,
+    /// Tangential dashpot prefactor (0 without tangential damping).
+    pub tangential_prefactor: f64,
+    /// Rolling friction coefficient.
+    pub rolling_friction: f64,
+}
+
+/// What one lane of a batch reads for a particle pair (i, j).
+#[derive(Clone, Copy, Debug)]
+pub struct PairInput {
+    /// x_i - x_j, minimum-imaged [m].
+    pub delta: Vec3,
+    /// Radius of i [m].
+    pub r_i: f64,
+    /// Radius of j [m].
+    pub r_j: f64,
+    /// 1/m_i + 1/m_j [1/kg].
+    pub inv_mass_sum: f64,
+    /// 1/I_i + 1/I_j [1/(kg m^2)].
+    pub inv_inertia_sum: f64,
+    /// v_i - v_j at the half step [m/s].
+    pub dv: Vec3,
+    /// Angular velocity of i at the half step [rad/s].
+    pub w_i: Vec3,
+    /// Angular velocity of j at the half step [rad/s].
+    pub w_j: Vec3,
+    /// v_i - v_j predicted at the force time [m/s].
+    pub dv_pred: Vec3,
+    /// Angular velocity of i predicted at the force time [rad/s].
+    pub w_i_pred: Vec3,
+    /// Angular velocity of j predicted at the force time [rad/s].
+    pub w_j_pred: Vec3,
+}
+
+type Lanes = [f64; LANES];
+type Lanes3 = [Lanes; 3];
+
+/// Up to [`LANES`] contacts in structure-of-arrays form: inputs, histories (updated in
+/// place) and outputs. Lanes that were not set hold stale values; their results are
+/// meaningless and must be ignored.
+#[derive(Clone, Debug, Default)]
+pub struct ContactBatch {
+    delta: Lanes3,
+    r_i: Lanes,
+    r_j: Lanes,
+    inv_mass_sum: Lanes,
+    inv_inertia_sum: Lanes,
+    dv: Lanes3,
+    w_i: Lanes3,
+    w_j: Lanes3,
+    dv_pred: Lanes3,
+    w_i_pred: Lanes3,
+    w_j_pred: Lanes3,
+    e_eff: Lanes,
+    damping_prefactor: Lanes,
+    limit_force: [bool; LANES],
+    g_eff: Lanes,
+    friction: Lanes,
+    tangential_prefactor: Lanes,
+    rolling_friction: Lanes,
+    /// Contact history: tangential spring (0..3) and, for `epsd2`, rolling spring (3..6).
+    pub state: [Lanes; 6],
+    /// Whether the lane is in contact (Hertz overlap > 0). Inactive lanes have their
+    /// history zeroed and no force.
+    pub active: [bool; LANES],
+    /// Force on i (j receives the opposite) [N].
+    pub force: Lanes3,
+    /// Torque on i [N m].
+    pub torque_i: Lanes3,
+    /// Torque on j [N m].
+    pub torque_j: Lanes3,
+    tangential: Lanes3,
+    /// Energy dissipated by the dashpots this step [J].
+    pub damping_loss: Lanes,
+    /// Energy dissipated by friction (sliding and rolling) this step [J].
+    pub friction_loss: Lanes,
+}
+
+impl ContactBatch {
+    /// Sets the law constants of lane `l` (they stay until set again).
+    #[inline(always)]
+    pub fn set_params(&mut self, l: usize, q: &BatchParams) {
+        self.e_eff[l] = q.e_eff;
+        self.damping_prefactor[l] = q.damping_prefactor;
+        self.limit_force[l] = q.limit_force;
+        self.g_eff[l] = q.g_eff;
+        self.friction[l] = q.friction;
+        self.tangential_prefactor[l] = q.tangential_prefactor;
+        self.rolling_friction[l] = q.rolling_friction;
+    }
+
+    /// Loads lane `l` with a pair and its history (`state`: 3 slots, or 6 for `epsd2`).
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, p: &PairInput, state: &[f64]) {
+        for c in 0..3 {
+            self.delta[c][l] = p.delta[c];
+            self.dv[c][l] = p.dv[c];
+            self.w_i[c][l] = p.w_i[c];
+            self.w_j[c][l] = p.w_j[c];
+            self.dv_pred[c][l] = p.dv_pred[c];
+            self.w_i_pred[c][l] = p.w_i_pred[c];
+            self.w_j_pred[c][l] = p.w_j_pred[c];
+        }
+        self.r_i[l] = p.r_i;
+        self.r_j[l] = p.r_j;
+        self.inv_mass_sum[l] = p.inv_mass_sum;
+        self.inv_inertia_sum[l] = p.inv_inertia_sum;
+        for (s, &v) in self.state.iter_mut().zip(state) {
+            s[l] = v;
+        }
+    }
+
+    /// The tangential force of lane `l` [N].
+    pub fn tangential(&self, l: usize) -> Vec3 {
+        Vec3::new(self.tangential[0][l], self.tangential[1][l], self.tangential[2][l])
+    }
+
+    /// Evaluates every lane with time step `dt`, on the widest SIMD the CPU has.
+    #[inline]
+    pub fn evaluate(&mut self, rolling: BatchRolling, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        match simd::level() {
+            // SAFETY: the CPU supports the instruction set (checked at run time).
+            simd::Level::Avx512 => return unsafe { simd::evaluate_avx512(self, rolling, dt) },
+            simd::Level::Avx2 => return unsafe { simd::evaluate_avx2(self, rolling, dt) },
+            simd::Level::Portable => {}
+        }
+        self.evaluate_portable(rolling, dt);
+    }
+
+    #[inline(always)]
+    fn evaluate_portable(&mut self, rolling: BatchRolling, dt: f64) {
+        match rolling {
+            BatchRolling::None => self.run::<0>(dt),
+            BatchRolling::ConstantTorque => self.run::<1>(dt),
+            BatchRolling::Epsd2 => self.run::<2>(dt),
+        }
+    }
+
+    /// The kernel. `ROLL`: 0 none, 1 constant torque, 2 EPSD2. Comments name the
+    /// effect file each block mirrors.
+    #[inline(always)]
+    fn run<const ROLL: u8>(&mut self, dt: f64) {
+        for l in 0..LANES {
+            // kinematics.rs: ContactKinematics::between + with_prediction.
+            let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
+            let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+            let (r_i, r_j) = (self.r_i[l], self.r_j[l]);
+            let (nx, ny, nz) = (dx / dist, dy / dist, dz / dist);
+            let overlap = r_i + r_j - dist;
+            let lever_i = r_i - 0.5 * overlap;
+            let lever_j = r_j - 0.5 * overlap;
+            let rel = |dv: &Lanes3, wi: &Lanes3, wj: &Lanes3| {
+                let ax = wi[0][l] * lever_i + wj[0][l] * lever_j;
+                let ay = wi[1][l] * lever_i + wj[1][l] * lever_j;
+                let az = wi[2][l] * lever_i + wj[2][l] * lever_j;
+                let vx = dv[0][l] - (ay * nz - az * ny);
+                let vy = dv[1][l] - (az * nx - ax * nz);
+                let vz = dv[2][l] - (ax * ny - ay * nx);
+                let vn = vx * nx + vy * ny + vz * nz;
+                (vn, vx - nx * vn, vy - ny * vn, vz - nz * vn)
+            };
+            let (v_n, vtx, vty, vtz) = rel(&self.dv, &self.w_i, &self.w_j);
+            let (v_n_pred, vpx, vpy, vpz) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred);
+            let r_eff = r_i * r_j / (r_i + r_j);
+            let m_eff = 1.0 / self.inv_mass_sum[l];
+
+            // normal/hertz.rs
+            let active = overlap > 0.0;
+            let root = (r_eff * overlap).sqrt();
+            let e_eff = self.e_eff[l];
+            let normal_elastic = 4.0 / 3.0 * e_eff * root * overlap;
+            let normal_stiffness = 2.0 * e_eff * root;
+
+            // damping/restitution.rs
+            let c = self.damping_prefactor[l] * (normal_stiffness * m_eff).sqrt();
+            let fd = -c * v_n_pred;
+            let normal_damping = if self.limit_force[l] && normal_elastic + fd < 0.0 { -normal_elastic } else { fd };
+            let mut damping_loss = 0.0 - normal_damping * v_n_pred * dt;
+            let normal_force = normal_elastic + normal_damping + 0.0;
+            let friction_load = normal_force.abs();
+
+            // tangential/mindlin.rs
+            let (sx, sy, sz) = in_tangent_plane(self.state[0][l], self.state[1][l], self.state[2][l], nx, ny, nz);
+            let old = {
+                let (ox, oy, oz) = (self.state[0][l], self.state[1][l], self.state[2][l]);
+                ox * ox + oy * oy + oz * oz
+            };
+            let g8 = 8.0 * self.g_eff[l];
+            let stiffness = g8 * (r_eff * overlap.max(0.0)).sqrt();
+            let spring_before = 0.5 * stiffness * old;
+            let stiffness_before = g8 * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
+            let mut friction_loss = if old > 0.0 { 0.0 + 0.5 * (stiffness_before - stiffness) * old } else { 0.0 };
+            let (sx, sy, sz) = (sx + vtx * dt, sy + vty * dt, sz + vtz * dt);
+            let damping = self.tangential_prefactor[l] * (stiffness * m_eff).sqrt();
+            let (fx, fy, fz) = (-sx * stiffness - vpx * damping, -sy * stiffness - vpy * damping, -sz * stiffness - vpz * damping);
+            let cap = self.friction[l] * friction_load;
+            let f2 = fx * fx + fy * fy + fz * fz;
+            let sliding = f2 > cap * cap;
+            let scale = if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
+            let (fx, fy, fz) = if sliding { (fx * scale, fy * scale, fz * scale) } else { (fx, fy, fz) };
+            let (sx, sy, sz) = match (sliding, stiffness > 0.0) {
+                (false, _) => (sx, sy, sz),
+                (true, true) => (-fx / stiffness, -fy / stiffness, -fz / stiffness),
+                (true, false) => (0.0, 0.0, 0.0),
+            };
+            let vp2 = vpx * vpx + vpy * vpy + vpz * vpz;
+            let dashpot = if sliding { 0.0 } else { damping * vp2 * dt };
+            if !sliding {
+                damping_loss += damping * vp2 * dt;
+            }
+            let spring_after = 0.5 * stiffness * (sx * sx + sy * sy + sz * sz);
+            friction_loss += spring_before - (fx * vpx + fy * vpy + fz * vpz) * dt - spring_after - dashpot;
+
+            // rolling/constant_torque.rs or rolling/epsd2.rs
+            let (mut rtx, mut rty, mut rtz) = (0.0, 0.0, 0.0);
+            let mut state_r = (0.0, 0.0, 0.0);
+            if ROLL != 0 {
+                let (ox, oy, oz) = (self.w_i[0][l] - self.w_j[0][l], self.w_i[1][l] - self.w_j[1][l], self.w_i[2][l] - self.w_j[2][l]);
+                let on = nx * ox + ny * oy + nz * oz;
+                let (wx, wy, wz) = (ox - nx * on, oy - ny * on, oz - nz * on);
+                let mu_r = self.rolling_friction[l];
+                if ROLL == 1 {
+                    let wn = (wx * wx + wy * wy + wz * wz).sqrt();
+                    let i_eff = 1.0 / self.inv_inertia_sum[l];
+                    let full = mu_r * r_eff * normal_elastic.max(0.0);
+                    let m = full.min(wn * i_eff / dt);
+                    let spins = wn != 0.0;
+                    let k = m / wn;
+                    if spins {
+                        (rtx, rty, rtz) = (0.0 - wx * k, 0.0 - wy * k, 0.0 - wz * k);
+                        friction_loss += m * wn * dt;
+                    }
+                } else {
+                    let (ox3, oy3, oz3) = (self.state[3][l], self.state[4][l], self.state[5][l]);
+                    let old = ox3 * ox3 + oy3 * oy3 + oz3 * oz3;
+                    let (mx, my, mz) = in_tangent_plane(ox3, oy3, oz3, nx, ny, nz);
+                    let kr = stiffness * r_eff * r_eff;
+                    let spring_before = if kr > 0.0 { 0.5 * old / kr } else { 0.0 };
+                    let krdt = kr * dt;
+                    let (mx, my, mz) = (mx - wx * krdt, my - wy * krdt, mz - wz * krdt);
+                    let cap = mu_r * r_eff * friction_load;
+                    let m2 = mx * mx + my * my + mz * mz;
+                    let rolls = m2 > cap * cap;
+                    let scale = if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
+                    let (mx, my, mz) = if rolls { (mx * scale, my * scale, mz * scale) } else { (mx, my, mz) };
+                    let spring_after = if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 };
+                    let (px, py, pz) = (
+                        self.w_i_pred[0][l] - self.w_j_pred[0][l],
+                        self.w_i_pred[1][l] - self.w_j_pred[1][l],
+                        self.w_i_pred[2][l] - self.w_j_pred[2][l],
+                    );
+                    let pn = nx * px + ny * py + nz * pz;
+                    let (px, py, pz) = (px - nx * pn, py - ny * pn, pz - nz * pn);
+                    let loss = (spring_before - (mx * px + my * py + mz * pz) * dt - spring_after).max(0.0);
+                    if rolls {
+                        friction_loss += loss;
+                    }
+                    state_r = (mx, my, mz);
+                    (rtx, rty, rtz) = (0.0 + mx, 0.0 + my, 0.0 + mz);
+                }
+            }
+
+            // law.rs (history reset) and the pair loop (force and torques on i and j).
+            let keep = |x: f64| if active { x } else { 0.0 };
+            self.active[l] = active;
+            self.state[0][l] = keep(sx);
+            self.state[1][l] = keep(sy);
+            self.state[2][l] = keep(sz);
+            if ROLL == 2 {
+                self.state[3][l] = keep(state_r.0);
+                self.state[4][l] = keep(state_r.1);
+                self.state[5][l] = keep(state_r.2);
+            }
+            self.tangential[0][l] = fx;
+            self.tangential[1][l] = fy;
+            self.tangential[2][l] = fz;
+            self.force[0][l] = nx * normal_force + fx;
+            self.force[1][l] = ny * normal_force + fy;
+            self.force[2][l] = nz * normal_force + fz;
+            let (cx, cy, cz) = (ny * fz - nz * fy, nz * fx - nx * fz, nx * fy - ny * fx);
+            self.torque_i[0][l] = rtx - cx * lever_i;
+            self.torque_i[1][l] = rty - cy * lever_i;
+            self.torque_i[2][l] = rtz - cz * lever_i;
+            self.torque_j[0][l] = -rtx - cx * lever_j;
+            self.torque_j[1][l] = -rty - cy * lever_j;
+            self.torque_j[2][l] = -rtz - cz * lever_j;
+            self.damping_loss[l] = damping_loss;
+            self.friction_loss[l] = friction_loss;
+        }
+    }
+}
+
+/// A history vector turned into the current tangent plane with its length kept (the
+/// first lines of `mindlin.rs` and `epsd2.rs`), without branches.
+#[inline(always)]
+fn in_tangent_plane(x: f64, y: f64, z: f64, nx: f64, ny: f64, nz: f64) -> (f64, f64, f64) {
+    let old = x * x + y * y + z * z;
+    let dot = nx * x + ny * y + nz * z;
+    let (px, py, pz) = (x - nx * dot, y - ny * dot, z - nz * dot);
+    let new = px * px + py * py + pz * pz;
+    let scale = (old / new).sqrt();
+    match (old > 0.0, new > 0.0) {
+        (false, _) => (x, y, z),
+        (true, false) => (px, py, pz),
+        (true, true) => (px * scale, py * scale, pz * scale),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::{BatchRolling, ContactBatch};
+    use std::sync::atomic::{AtomicU8, Ordering};
+
+    /// The widest instruction set the kernel is compiled for that the CPU has.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub(super) enum Level {
+        Portable = 1,
+        Avx2 = 2,
+        Avx512 = 3,
+    }
+
+    static LEVEL: AtomicU8 = AtomicU8::new(0);
+
+    /// Detected once; `DEM_SIMD=portable|avx2` caps it (to compare builds).
+    #[inline]
+    pub(super) fn level() -> Level {
+        match LEVEL.load(Ordering::Relaxed) {
+            1 => Level::Portable,
+            2 => Level::Avx2,
+            3 => Level::Avx512,
+            _ => {
+                let cap = std::env::var("DEM_SIMD").unwrap_or_default();
+                let level = if std::arch::is_x86_feature_detected!("avx512f") && cap.is_empty() {
+                    Level::Avx512
+                } else if std::arch::is_x86_feature_detected!("avx2") && cap != "portable" {
+                    Level::Avx2
+                } else {
+                    Level::Portable
+                };
+                LEVEL.store(level as u8, Ordering::Relaxed);
+                level
+            }
+        }
+    }
+
+    // The kernel compiled for wider vectors. No FMA: Rust never contracts `a * b + c`,
+    // so every level gives bit-identical results.
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn evaluate_avx2(b: &mut ContactBatch, rolling: BatchRolling, dt: f64) {
+        b.evaluate_portable(rolling, dt);
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn evaluate_avx512(b: &mut ContactBatch, rolling: BatchRolling, dt: f64) {
+        b.evaluate_portable(rolling, dt);
+    }
+}

@@ -1,0 +1,370 @@
+//! The pair loop: contact forces of every pair of the list, added straight into the
+//! particles' force and torque sums, in an order that does not depend on the number of
+//! threads.
+//!
+//! Rows of the half list (all j > i) are cut into blocks at every list build so that
+//! the pairs of block b reach no further than the end of block b + 1 ([`Schedule`]).
+//! Blocks of even index then run in parallel (block b writes only to particles of
+//! blocks b and b + 1, so no two of them touch the same particle), then the odd ones,
+//! then, on one thread, the few "far" pairs that reach beyond (periodic wrap-around,
+//! very large particles). One thread runs the same schedule in the same order, so the
+//! sums are bit-identical for any thread count, with no per-pair force buffer and no
+//! second gathering pass.
+//!
+//! Contacts of the core law are evaluated [`LANES`] at a time through
+//! [`ContactBatch`]; any other law goes through its effect list pair by pair.
+
+use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch, LANES, PairInput};
+use crate::contact::{ContactKinematics, ContactLaw};
+use crate::math::Vec3;
+use crate::neighbour::{BLOCK, PairList};
+use rayon::prelude::*;
+
+/// Read-only particle arrays the pair loop needs.
+pub(crate) struct Bodies<'a> {
+    pub pos: &'a [Vec3],
+    pub vel: &'a [Vec3],
+    pub omega: &'a [Vec3],
+    pub vel_pred: &'a [Vec3],
+    pub omega_pred: &'a [Vec3],
+    pub radius: &'a [f64],
+    pub kind: &'a [u16],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+}
+
+/// The force, torque and coordination sums of particles `base..base + force.len()`.
+pub(crate) struct Sink<'a> {
+    pub base: usize,
+    pub force: &'a mut [Vec3],
+    pub torque: &'a mut [Vec3],
+    pub coordination: &'a mut [u32],
+}
+
+impl Sink<'_> {
+    #[inline(always)]
+    fn add(&mut self, i: usize, j: usize, f: Vec3, ti: Vec3, tj: Vec3) {
+        let (i, j) = (i - self.base, j - self.base);
+        self.force[i] += f;
+        self.force[j] -= f;
+        self.torque[i] += ti;
+        self.torque[j] += tj;
+        self.coordination[i] += 1;
+        self.coordination[j] += 1;
+    }
+}
+
+/// The per-pair arrays of a range of pairs starting at pair `base`.
+pub(crate) struct PairData<'a> {
+    pub base: usize,
+    /// 1 if the pair was in contact at its last evaluation.
+    pub touch: &'a mut [u8],
+    /// Contact history, `stride` slots per pair.
+    pub state: &'a mut [f64],
+    /// Force on i of the last evaluation (valid where `touch` is 1).
+    pub force: &'a mut [Vec3],
+}
+
+/// How the rows are cut into blocks, derived from the list at every build.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Schedule {
+    /// Block b holds rows `starts[b]..starts[b + 1]`.
+    starts: Vec<u32>,
+    /// Pairs `offsets[i]..near_end[i]` of row i stay within its block and the next; the
+    /// rest of the row are far pairs.
+    near_end: Vec<u32>,
+    /// Rows with far pairs, ascending.
+    far_rows: Vec<u32>,
+}
+
+impl Schedule {
+    /// Cuts the rows of `list` into blocks of at least [`BLOCK`] rows, each ending where
+    /// the pairs of the block before it end (but at most a quarter of the rows long, so
+    /// that there are blocks for two threads; pairs beyond become far pairs).
+    pub fn new(list: &PairList) -> Self {
+        let n = list.offsets.len().saturating_sub(1);
+        let max_rows = BLOCK.max(n / 4);
+        let last_j =
+            |i: usize| if list.offsets[i + 1] > list.offsets[i] { list.neighbours[list.offsets[i + 1] as usize - 1] as usize } else { i };
+        let mut starts = vec![0u32];
+        let mut next = BLOCK.min(n);
+        let mut near_end = vec![0u32; n];
+        let mut far_rows = Vec::new();
+        while (*starts.last().unwrap() as usize) < n {
+            let (s0, s1) = (*starts.last().unwrap() as usize, next);
+            // The block after this one must hold every j of this block's rows.
+            let reach = (s0..s1).map(last_j).max().unwrap_or(s0) + 1;
+            let s2 = reach.clamp(s1 + BLOCK, s1 + max_rows).min(n);
+            for (i, end) in near_end.iter_mut().enumerate().take(s1).skip(s0) {
+                let row = &list.neighbours[list.offsets[i] as usize..list.offsets[i + 1] as usize];
+                let near = row.partition_point(|&j| (j as usize) < s2);
+                *end = list.offsets[i] + near as u32;
+                if near < row.len() {
+                    far_rows.push(i as u32);
+                }
+            }
+            starts.push(s1 as u32);
+            next = s2;
+        }
+        Schedule { starts, near_end, far_rows }
+    }
+
+    /// Number of blocks.
+    pub fn blocks(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    /// Number of far pairs (evaluated on one thread).
+    pub fn far_pairs(&self, list: &PairList) -> usize {
+        self.far_rows.iter().map(|&i| (list.offsets[i as usize + 1] - self.near_end[i as usize]) as usize).sum()
+    }
+
+    /// Bytes held per particle.
+    pub fn bytes_per_particle(&self) -> f64 {
+        4.0
+    }
+}
+
+/// What the pair loop reads besides the particles.
+pub(crate) struct PairContext<'a> {
+    pub list: &'a PairList,
+    pub schedule: &'a Schedule,
+    pub shifts: [Vec3; 27],
+    pub laws: &'a [ContactLaw],
+    /// Batch constants per law (`None`: the law runs pair by pair).
+    pub batch: &'a [Option<BatchParams>],
+    pub rolling: BatchRolling,
+    pub law_index: &'a [u16],
+    pub ntypes: usize,
+    pub stride: usize,
+    pub periodic: bool,
+    pub dt: f64,
+    /// Largest reach of any law [m].
+    pub reach: f64,
+}
+
+/// Pairs waiting in a batch: (local pair index, i, j) per lane.
+struct Pending {
+    batch: ContactBatch,
+    lanes: [(u32, u32, u32); LANES],
+    /// The law whose constants each lane holds.
+    lane_law: [u32; LANES],
+    len: usize,
+}
+
+impl PairContext<'_> {
+    /// Contact forces of every pair, added into `sums` (which must start at zero).
+    /// Returns the energy dissipated by damping and by friction.
+    pub fn run(&self, p: &Bodies, pairs: PairData, sums: Sink) -> (f64, f64) {
+        let PairData { touch, state, force: pair_force, .. } = pairs;
+        let Sink { force, torque, coordination, .. } = sums;
+        let offsets = &self.list.offsets;
+        let starts = &self.schedule.starts;
+        let nb = self.schedule.blocks();
+        let mut losses = (0.0, 0.0);
+        for parity in 0..2 {
+            // Split the per-pair and per-particle arrays at block boundaries and hand the
+            // blocks of this parity out as jobs.
+            let mut jobs = Vec::with_capacity(nb / 2 + 1);
+            let (mut t, mut s, mut pf) = (&mut touch[..], &mut state[..], &mut pair_force[..]);
+            let (mut f, mut tq, mut c) = (&mut force[..], &mut torque[..], &mut coordination[..]);
+            let mut sink_at = 0usize;
+            for b in 0..nb {
+                let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
+                let len = (offsets[r1] - offsets[r0]) as usize;
+                let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
+                let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
+                let (p0, p1) = std::mem::take(&mut pf).split_at_mut(len);
+                (t, s, pf) = (t1, s1, p1);
+                if b % 2 != parity {
+                    continue;
+                }
+                // Particles of blocks b and b + 1.
+                let end = starts[(b + 2).min(nb)] as usize;
+                let skip = r0 - sink_at;
+                let (_, f1) = std::mem::take(&mut f).split_at_mut(skip);
+                let (_, tq1) = std::mem::take(&mut tq).split_at_mut(skip);
+                let (_, c1) = std::mem::take(&mut c).split_at_mut(skip);
+                let (fa, fb) = f1.split_at_mut(end - r0);
+                let (ta, tb) = tq1.split_at_mut(end - r0);
+                let (ca, cb) = c1.split_at_mut(end - r0);
+                (f, tq, c, sink_at) = (fb, tb, cb, end);
+                let data = PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0 };
+                let sink = Sink { base: r0, force: fa, torque: ta, coordination: ca };
+                jobs.push((b, data, sink));
+            }
+            let sched = self.schedule;
+            let block_losses: Vec<(f64, f64)> = jobs
+                .into_par_iter()
+                .map(|(b, mut data, mut sink)| {
+                    let rows = (starts[b] as usize..starts[b + 1] as usize).map(|i| (i, offsets[i] as usize..sched.near_end[i] as usize));
+                    self.rows(p, rows, &mut data, &mut sink)
+                })
+                .collect();
+            for (dl, fl) in block_losses {
+                losses.0 += dl;
+                losses.1 += fl;
+            }
+        }
+        if !self.schedule.far_rows.is_empty() {
+            let rows = self.schedule.far_rows.iter().map(|&i| {
+                let i = i as usize;
+                (i, self.schedule.near_end[i] as usize..offsets[i + 1] as usize)
+            });
+            let mut data = PairData { base: 0, touch, state, force: pair_force };
+            let mut sink = Sink { base: 0, force, torque, coordination };
+            let (dl, fl) = self.rows(p, rows, &mut data, &mut sink);
+            losses.0 += dl;
+            losses.1 += fl;
+        }
+        losses
+    }
+
+    /// Contact forces of the pairs `k` of each row `(i, k range)`, in order.
+    fn rows(
+        &self,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        let stride = self.stride;
+        let mut losses = (0.0, 0.0);
+        let mut pending = Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 };
+        let n = p.pos.len();
+        assert!(
+            [
+                p.vel.len(),
+                p.omega.len(),
+                p.vel_pred.len(),
+                p.omega_pred.len(),
+                p.radius.len(),
+                p.kind.len(),
+                p.inv_mass.len(),
+                p.inv_inertia.len()
+            ]
+            .iter()
+            .all(|&len| len == n)
+        );
+        // SAFETY: every neighbour index of the list is below n (built so, checked when a
+        // list is restored from a checkpoint), and every body array has length n.
+        let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
+        let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
+        let zero_reach = self.reach == 0.0;
+        for (i, range) in rows {
+            let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
+            let (vi, wi, vpi, wpi, imi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_mass[i], p.inv_inertia[i]);
+            let law_row = &self.law_index[ki * self.ntypes..(ki + 1) * self.ntypes];
+            for k in range {
+                let j = self.list.neighbours[k] as usize;
+                debug_assert!(j < n);
+                let lk = k - data.base;
+                let mut d = xi - at(p.pos, j);
+                if self.periodic {
+                    d += self.shifts[self.list.images[k] as usize];
+                }
+                let d2 = d.norm_squared();
+                let rj = at_f(p.radius, j);
+                let rs = ri + rj;
+                // Out of range of every law: the contact (if any) ended, drop its history.
+                // `touch` says whether it was in contact at the last evaluation.
+                if d2 >= (rs + self.reach) * (rs + self.reach) {
+                    if data.touch[lk] != 0 {
+                        data.touch[lk] = 0;
+                        data.state[lk * stride..(lk + 1) * stride].iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    continue;
+                }
+                // SAFETY: kinds are below ntypes (checked when particles are created).
+                let li = law_row[unsafe { *p.kind.get_unchecked(j) } as usize] as usize;
+                let law = &self.laws[li];
+                if !zero_reach {
+                    let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
+                    if d2 >= (rs + reach) * (rs + reach) {
+                        data.touch[lk] = 0;
+                        data.state[lk * stride..lk * stride + law.state_len()].iter_mut().for_each(|x| *x = 0.0);
+                        continue;
+                    }
+                }
+                if let Some(params) = &self.batch[li] {
+                    let input = PairInput {
+                        delta: d,
+                        r_i: ri,
+                        r_j: rj,
+                        inv_mass_sum: imi + at_f(p.inv_mass, j),
+                        inv_inertia_sum: iii + at_f(p.inv_inertia, j),
+                        dv: vi - at(p.vel, j),
+                        w_i: wi,
+                        w_j: at(p.omega, j),
+                        dv_pred: vpi - at(p.vel_pred, j),
+                        w_i_pred: wpi,
+                        w_j_pred: at(p.omega_pred, j),
+                    };
+                    let l = pending.len;
+                    if pending.lane_law[l] != li as u32 {
+                        pending.batch.set_params(l, params);
+                        pending.lane_law[l] = li as u32;
+                    }
+                    pending.batch.set(l, &input, &data.state[lk * stride..lk * stride + law.state_len()]);
+                    pending.lanes[l] = (lk as u32, i as u32, j as u32);
+                    pending.len += 1;
+                    if pending.len == LANES {
+                        self.flush(&mut pending, data, sink, &mut losses);
+                    }
+                    continue;
+                }
+                let st = &mut data.state[lk * stride..lk * stride + law.state_len()];
+                let dist = d2.sqrt();
+                let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
+                let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
+                let kin =
+                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)
+                        .with_prediction([&p.vel_pred[i], &p.vel_pred[j], &p.omega_pred[i], &p.omega_pred[j]]);
+                let load = law.evaluate(&kin, st);
+                if !load.active {
+                    data.touch[lk] = 0;
+                    continue;
+                }
+                let f = kin.normal * load.normal_force() + load.tangential;
+                let nxt = kin.normal.cross(&load.tangential);
+                sink.add(i, j, f, load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
+                data.touch[lk] = 1;
+                data.force[lk] = f;
+                losses.0 += load.damping_loss;
+                losses.1 += load.friction_loss;
+            }
+        }
+        self.flush(&mut pending, data, sink, &mut losses);
+        losses
+    }
+
+    /// Evaluates the pending batch and adds its contacts' forces, in lane order.
+    #[inline(always)]
+    fn flush(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut (f64, f64)) {
+        if pending.len == 0 {
+            return;
+        }
+        let b = &mut pending.batch;
+        b.evaluate(self.rolling, self.dt);
+        let slots = if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 };
+        for (l, &(lk, i, j)) in pending.lanes[..pending.len].iter().enumerate() {
+            let lk = lk as usize;
+            let st = &mut data.state[lk * self.stride..lk * self.stride + slots];
+            for (c, s) in st.iter_mut().enumerate() {
+                *s = b.state[c][l];
+            }
+            if !b.active[l] {
+                data.touch[lk] = 0;
+                continue;
+            }
+            let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+            let f = v(&b.force);
+            sink.add(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j));
+            data.touch[lk] = 1;
+            data.force[lk] = f;
+            losses.0 += b.damping_loss[l];
+            losses.1 += b.friction_loss[l];
+        }
+        pending.len = 0;
+    }
+}
