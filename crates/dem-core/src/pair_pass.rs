@@ -143,6 +143,12 @@ pub(crate) struct PairContext<'a> {
     pub reach: f64,
 }
 
+impl Pending {
+    fn new() -> Self {
+        Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 }
+    }
+}
+
 /// Pairs waiting in a batch: (local pair index, i, j) per lane.
 struct Pending {
     batch: ContactBatch,
@@ -230,7 +236,11 @@ impl PairContext<'_> {
     ) -> (f64, f64) {
         let stride = self.stride;
         let mut losses = (0.0, 0.0);
-        let mut pending = Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 };
+        // Two batches: one fills while the other, full, waits. A batch is evaluated only
+        // once the next one is full, when the scalar stores that filled it have long
+        // reached the cache (vector loads cannot take them from the store buffer).
+        let mut queue = [Pending::new(), Pending::new()];
+        let mut cur = 0;
         let n = p.pos.len();
         assert!(
             [
@@ -300,6 +310,7 @@ impl PairContext<'_> {
                         w_i_pred: wpi,
                         w_j_pred: at(p.omega_pred, j),
                     };
+                    let pending = &mut queue[cur];
                     let l = pending.len;
                     if pending.lane_law[l] != li as u32 {
                         pending.batch.set_params(l, params);
@@ -309,7 +320,8 @@ impl PairContext<'_> {
                     pending.lanes[l] = (lk as u32, i as u32, j as u32);
                     pending.len += 1;
                     if pending.len == LANES {
-                        self.flush(&mut pending, data, sink, &mut losses);
+                        cur = 1 - cur;
+                        self.flush(&mut queue[cur], data, sink, &mut losses);
                     }
                     continue;
                 }
@@ -334,7 +346,8 @@ impl PairContext<'_> {
                 losses.1 += load.friction_loss;
             }
         }
-        self.flush(&mut pending, data, sink, &mut losses);
+        self.flush(&mut queue[1 - cur], data, sink, &mut losses);
+        self.flush(&mut queue[cur], data, sink, &mut losses);
         losses
     }
 

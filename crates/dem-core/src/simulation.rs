@@ -6,7 +6,7 @@
 //! not depend on the thread count (see `pair_pass`); forces of the providers (walls,
 //! bonds); gravity and the second half kick; stability check.
 
-use crate::contact::batch::{BatchParams, BatchRolling};
+use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch};
 use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
@@ -282,8 +282,12 @@ impl Simulation {
     }
 
     /// Which laws run through the batched kernel: the core laws with the rolling model
-    /// of the first of them (laws with another rolling model run pair by pair).
+    /// of the first of them (laws with another rolling model run pair by pair), on CPUs
+    /// where the kernel is vectorised (`DEM_SIMD=portable` turns batching off).
     fn batch_plan(laws: &[ContactLaw]) -> (Vec<Option<BatchParams>>, BatchRolling) {
+        if !ContactBatch::accelerated() {
+            return (vec![None; laws.len()], BatchRolling::None);
+        }
         let rolling = laws.iter().find_map(|l| l.batch_params()).map_or(BatchRolling::None, |(_, r)| r);
         let batch = laws.iter().map(|l| l.batch_params().filter(|(_, r)| *r == rolling).map(|(p, _)| p)).collect();
         (batch, rolling)

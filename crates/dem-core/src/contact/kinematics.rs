@@ -62,7 +62,7 @@ impl ContactKinematics {
         w_j: &Vec3,
         dt: f64,
     ) -> Self {
-        let normal = delta / distance;
+        let normal = delta * (1.0 / distance);
         let overlap = r_i + r_j - distance;
         let lever_i = r_i - 0.5 * overlap;
         let lever_j = r_j - 0.5 * overlap;
@@ -116,7 +116,7 @@ impl ContactKinematics {
         w_wall: &Vec3,
         dt: f64,
     ) -> Self {
-        let normal = delta / distance;
+        let normal = delta * (1.0 / distance);
         let overlap = r_i - distance;
         let lever_i = r_i - overlap;
         let v_rel = v_i - v_wall - (w_i * lever_i).cross(&normal);

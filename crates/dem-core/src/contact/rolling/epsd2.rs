@@ -41,7 +41,8 @@ impl ContactEffect for Epsd2Rolling {
         }
         let w = k.omega_rel - k.normal * k.normal.dot(&k.omega_rel);
         let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
-        let spring_before = if kr > 0.0 { 0.5 * old / kr } else { 0.0 };
+        let inv_kr = if kr > 0.0 { 1.0 / kr } else { 0.0 };
+        let spring_before = 0.5 * old * inv_kr;
         m -= w * (kr * k.dt);
         let cap = self.rolling_friction * k.r_eff * load.friction_load();
         let m2 = m.norm_squared();
@@ -49,7 +50,7 @@ impl ContactEffect for Epsd2Rolling {
             // Fully mobilised: the work of the relative rolling (-M.w dt) that the spring
             // does not keep is lost to rolling friction.
             m *= if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
-            let spring_after = if kr > 0.0 { 0.5 * cap * cap / kr } else { 0.0 };
+            let spring_after = 0.5 * cap * cap * inv_kr;
             let w_pred = k.omega_rel_pred - k.normal * k.normal.dot(&k.omega_rel_pred);
             load.friction_loss += (spring_before - m.dot(&w_pred) * k.dt - spring_after).max(0.0);
         }
