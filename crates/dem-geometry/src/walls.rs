@@ -403,6 +403,10 @@ struct WallRt {
     pose: Pose,
     rot: Rotation3<f64>,
     tr: Vec3,
+    /// The centre and, for a plane, its point and normal in the world frame at the
+    /// current pose (computed once per step, not per particle).
+    centre: Vec3,
+    plane: (Vec3, Vec3),
 }
 
 impl WallRt {
@@ -413,18 +417,21 @@ impl WallRt {
             Rotation3::identity()
         };
         self.tr = self.origin + self.pose.displacement - self.rot * self.origin;
+        self.centre = self.rot * self.centre0 + self.tr;
+        if let Shape::Plane { point, normal, .. } = &self.wall.shape {
+            self.plane = (self.rot * point + self.tr, self.rot * normal);
+        }
     }
 
     fn centre(&self) -> Vec3 {
-        self.rot * self.centre0 + self.tr
+        self.centre
     }
 
     /// Contacts of a sphere (world frame).
     fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
         match &self.wall.shape {
-            Shape::Plane { point, normal, .. } => {
-                let n = self.rot * normal;
-                let p = self.rot * point + self.tr;
+            Shape::Plane { .. } => {
+                let (p, n) = self.plane;
                 let mut d = (x - p).dot(&n);
                 if d >= r {
                     return;
@@ -604,8 +611,18 @@ impl Walls {
                 m.build_grid((r_max + reach) * 1.0001);
             }
             let origin = wall.motion.origin().unwrap_or_else(|| wall.shape.centre());
-            let mut rt =
-                WallRt { centre0: origin, origin, wall, laws, e_eff, pose: Pose::default(), rot: Rotation3::identity(), tr: Vec3::zeros() };
+            let mut rt = WallRt {
+                centre0: origin,
+                origin,
+                wall,
+                laws,
+                e_eff,
+                pose: Pose::default(),
+                rot: Rotation3::identity(),
+                tr: Vec3::zeros(),
+                centre: Vec3::zeros(),
+                plane: (Vec3::zeros(), Vec3::zeros()),
+            };
             rt.update_transform();
             rts.push(rt);
         }
@@ -702,10 +719,11 @@ fn particle_walls(
     let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
-    let (v_pred, w_pred) = match pred {
+    let predict = || match pred {
         Some((fp, tp)) => (p.vel[i] + fp * (p.inv_mass[i] * 0.5 * dt), p.omega[i] + tp * (p.inv_inertia[i] * 0.5 * dt)),
         None => (p.vel[i], p.omega[i]),
     };
+    let mut prediction = None;
     for h in hist.iter_mut() {
         h.used = false;
     }
@@ -750,7 +768,10 @@ fn particle_walls(
                 &w.pose.omega,
                 dt,
             )
-            .with_prediction([&v_pred, &vc, &w_pred, &w.pose.omega]);
+            .with_prediction({
+                let (v_pred, w_pred) = prediction.get_or_insert_with(predict);
+                [v_pred, &vc, w_pred, &w.pose.omega]
+            });
             let st = &mut h.state[..law.state_len()];
             let load = law.evaluate(&kin, st);
             if !load.active {
