@@ -8,8 +8,8 @@
 //! blocks b and b + 1, so no two of them touch the same particle), then the odd ones,
 //! then, on one thread, the few "far" pairs that reach beyond (periodic wrap-around,
 //! very large particles). One thread runs the same schedule in the same order, so the
-//! sums are bit-identical for any thread count, with no per-pair force buffer and no
-//! second gathering pass.
+//! sums are bit-identical for any thread count, with no per-pair results to gather in
+//! a second pass (only each pair's force is kept, for `Simulation::contacts`).
 //!
 //! Contacts of the core law are evaluated [`LANES`] at a time through
 //! [`ContactBatch`]; any other law goes through its effect list pair by pair.

@@ -1018,7 +1018,7 @@ impl Simulation {
     }
 
     /// Bytes of memory per particle held by the particle arrays, the pair list, the
-    /// contact history and the per-pair force buffer (measured from the current sizes).
+    /// contact history and the last force of each pair (measured from the current sizes).
     pub fn bytes_per_particle(&self) -> f64 {
         let n = self.particles.len().max(1) as f64;
         let pairs = self.search.list.len() as f64;
