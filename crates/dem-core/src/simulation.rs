@@ -506,8 +506,9 @@ impl Simulation {
     }
 
     /// Contact forces of every pair, summed per particle. With `account` the dissipated
-    /// energy is added to the budget.
-    fn pair_forces(&mut self, account: bool) {
+    /// energy is added to the budget; `zeroed`: the force and torque sums are already
+    /// zero (the first half kick clears them).
+    fn pair_forces(&mut self, account: bool, zeroed: bool) {
         let n = self.particles.len();
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
@@ -544,8 +545,10 @@ impl Simulation {
             dt: *dt,
             reach: search.reach,
         };
-        p.force.par_iter_mut().for_each(|f| *f = Vec3::zeros());
-        p.torque.par_iter_mut().for_each(|t| *t = Vec3::zeros());
+        if !zeroed {
+            p.force.par_iter_mut().for_each(|f| *f = Vec3::zeros());
+            p.torque.par_iter_mut().for_each(|t| *t = Vec3::zeros());
+        }
         p.coordination.par_iter_mut().for_each(|c| *c = 0);
         let bodies = Bodies {
             pos: &p.pos,
@@ -569,7 +572,7 @@ impl Simulation {
 
     /// All forces at the current state, without moving anything (set-up, restarts).
     fn compute_forces(&mut self, account: bool) {
-        self.pair_forces(account);
+        self.pair_forces(account, false);
         self.provider_forces();
         self.gather(None);
     }
@@ -663,7 +666,7 @@ impl Simulation {
         // First half kick and drift, checking on the way whether the skin is used up.
         let moved_far = {
             let p = &mut self.particles;
-            let (f, t, im, ii) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
+            let (im, ii) = (&p.inv_mass, &p.inv_inertia);
             let reference = &self.search.ref_pos;
             let limit = 0.25 * self.search.skin * self.search.skin;
             let complete = reference.len() == p.pos.len();
@@ -677,13 +680,15 @@ impl Simulation {
                 .zip(p.omega.par_chunks_mut(BLOCK))
                 .zip(self.vel_pred.par_chunks_mut(BLOCK))
                 .zip(self.omega_pred.par_chunks_mut(BLOCK))
+                .zip(p.force.par_chunks_mut(BLOCK))
+                .zip(p.torque.par_chunks_mut(BLOCK))
                 .enumerate()
-                .map(|(b, ((((xs, vs), ws), vps), wps))| {
-                    let mut far = false;
+                .map(|(b, ((((((xs, vs), ws), vps), wps), fs), ts))| {
+                    let mut far = !complete;
                     for o in 0..xs.len() {
                         let i = b * BLOCK + o;
-                        let dv = f[i] * (im[i] * half);
-                        let dw = t[i] * (ii[i] * half);
+                        let dv = fs[o] * (im[i] * half);
+                        let dw = ts[o] * (ii[i] * half);
                         vs[o] += dv;
                         xs[o] += vs[o] * dt;
                         ws[o] += dw;
@@ -691,7 +696,12 @@ impl Simulation {
                         // the velocity-dependent forces (dashpots, spring increments).
                         vps[o] = vs[o] + dv;
                         wps[o] = ws[o] + dw;
-                        far |= !complete || (xs[o] - reference[i]).norm_squared() > limit;
+                        // The forces are used up: zero them for this step's sums.
+                        fs[o] = Vec3::zeros();
+                        ts[o] = Vec3::zeros();
+                        if !far {
+                            far = (xs[o] - reference[i]).norm_squared() > limit;
+                        }
                     }
                     far
                 })
@@ -701,7 +711,7 @@ impl Simulation {
         if moved_far {
             self.rebuild()?;
         }
-        self.pair_forces(true);
+        self.pair_forces(true, true);
         self.provider_forces();
         let bad = self.gather(Some(half));
         self.step += 1;
