@@ -111,7 +111,7 @@ impl Schedule {
 
     /// Number of blocks.
     pub fn blocks(&self) -> usize {
-        self.starts.len() - 1
+        self.starts.len().saturating_sub(1)
     }
 
     /// Number of far pairs (evaluated on one thread).
