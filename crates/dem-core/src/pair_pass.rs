@@ -381,3 +381,59 @@ impl PairContext<'_> {
         pending.len = 0;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+    use crate::neighbour::NeighbourSearch;
+    use crate::rng::SplitMix64;
+
+    /// A list of `n` polydisperse spheres (1:3) in a box, periodic or not.
+    fn list(n: usize, periodic: bool, seed: u64) -> PairList {
+        let mut rng = SplitMix64::new(seed);
+        let l = 0.004 * (n as f64).cbrt();
+        let domain = Domain { lo: [0.0; 3], hi: [l; 3], periodic: [periodic; 3] };
+        let pos: Vec<Vec3> = (0..n).map(|_| Vec3::new(rng.range(0.0, l), rng.range(0.0, l), rng.range(0.0, l))).collect();
+        let radius: Vec<f64> = (0..n).map(|_| rng.range(1e-3, 3e-3)).collect();
+        let mut search = NeighbourSearch::new(2e-4, 0.0);
+        let (grid, order) = search.plan(&domain, &pos, 3e-3).unwrap();
+        let pos: Vec<Vec3> = order.iter().map(|&o| pos[o as usize]).collect();
+        let radius: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
+        search.build(&grid, &domain, &pos, &radius, &vec![false; n]);
+        search.list
+    }
+
+    #[test]
+    fn every_pair_is_near_or_far_once_and_near_pairs_stay_in_the_next_block() {
+        for (n, periodic, seed) in [(0, false, 1), (1, false, 1), (300, false, 2), (3000, false, 3), (3000, true, 4), (9000, true, 5)] {
+            let list = list(n, periodic, seed);
+            let s = Schedule::new(&list);
+            let nb = s.blocks();
+            assert_eq!(s.starts.first(), Some(&0));
+            assert_eq!(*s.starts.last().unwrap() as usize, n);
+            assert!(s.starts.windows(2).all(|w| w[0] < w[1]) || n == 0, "blocks are not empty");
+            let mut far = 0;
+            for b in 0..nb {
+                let end = s.starts[(b + 2).min(nb)];
+                for i in s.starts[b] as usize..s.starts[b + 1] as usize {
+                    let (lo, mid, hi) = (list.offsets[i] as usize, s.near_end[i] as usize, list.offsets[i + 1] as usize);
+                    assert!(lo <= mid && mid <= hi);
+                    assert!(list.neighbours[lo..mid].iter().all(|&j| j < end), "near pairs of block {b} end in block {}", b + 1);
+                    assert!(list.neighbours[mid..hi].iter().all(|&j| j >= end));
+                    assert_eq!(
+                        mid < hi,
+                        s.far_rows.binary_search(&(i as u32)).is_ok(),
+                        "row {i} is listed as far exactly when it has far pairs"
+                    );
+                    far += hi - mid;
+                }
+            }
+            assert_eq!(far, s.far_pairs(&list));
+            if n >= 3000 {
+                assert!(nb >= 3, "{n} particles give several blocks ({nb})");
+                assert!(far * 10 < list.len(), "far pairs are few ({far} of {})", list.len());
+            }
+        }
+    }
+}
