@@ -406,7 +406,7 @@ struct WallRt {
     /// The centre and, for a plane, its point and normal in the world frame at the
     /// current pose (computed once per step, not per particle).
     centre: Vec3,
-    plane: (Vec3, Vec3),
+    plane: Option<(Vec3, Vec3)>,
 }
 
 impl WallRt {
@@ -419,7 +419,7 @@ impl WallRt {
         self.tr = self.origin + self.pose.displacement - self.rot * self.origin;
         self.centre = self.rot * self.centre0 + self.tr;
         if let Shape::Plane { point, normal, .. } = &self.wall.shape {
-            self.plane = (self.rot * point + self.tr, self.rot * normal);
+            self.plane = Some((self.rot * point + self.tr, self.rot * normal));
         }
     }
 
@@ -431,7 +431,7 @@ impl WallRt {
     fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
         match &self.wall.shape {
             Shape::Plane { .. } => {
-                let (p, n) = self.plane;
+                let (p, n) = self.plane.expect("set by update_transform");
                 let mut d = (x - p).dot(&n);
                 if d >= r {
                     return;
@@ -621,7 +621,7 @@ impl Walls {
                 rot: Rotation3::identity(),
                 tr: Vec3::zeros(),
                 centre: Vec3::zeros(),
-                plane: (Vec3::zeros(), Vec3::zeros()),
+                plane: None,
             };
             rt.update_transform();
             rts.push(rt);
@@ -729,9 +729,15 @@ fn particle_walls(
     }
     for (wi, w) in walls.iter().enumerate() {
         let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { continue };
-        buf.clear();
         // Effects acting beyond touching (cohesion) widen the search by their reach.
         let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
+        // Most particles are far from a given plane: reject them before the general test.
+        if let Some((point, normal)) = &w.plane
+            && (x - point).dot(normal) >= r + reach
+        {
+            continue;
+        }
+        buf.clear();
         w.touches(&x, r + reach, buf);
         if buf.is_empty() {
             continue;

@@ -41,7 +41,9 @@ impl ContactEffect for HertzNormal {
         if k.overlap <= 0.0 {
             return 0.0;
         }
-        8.0 / 15.0 * self.e_eff * k.r_eff.sqrt() * k.overlap.powf(2.5)
+        // sqrt(R*) overlap^(5/2) written as sqrt(R* overlap) overlap^2: one square root
+        // instead of a power (walls book this every step).
+        8.0 / 15.0 * self.e_eff * (k.r_eff * k.overlap).sqrt() * k.overlap * k.overlap
     }
 }
 
