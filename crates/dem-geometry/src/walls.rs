@@ -844,6 +844,12 @@ impl ForceProvider for Walls {
         let have_pred = self.prev_force.len() == n;
         let (pf, pt) = (&self.prev_force, &self.prev_torque);
         let zero = Acc { force: vec![Vec3::zeros(); nw], torque: vec![Vec3::zeros(); nw], contacts: vec![0; nw], ..Default::default() };
+        // When every wall is a plane with a contact-only law, a particle without wall
+        // history that is farther than its radius from every plane has nothing to do:
+        // that test, in one tight loop, skips most particles.
+        let planes: Option<Vec<(Vec3, Vec3)>> =
+            walls.iter().map(|w| w.plane.filter(|_| w.laws.iter().flatten().all(|l| !l.has_reach()))).collect();
+        let (pos, radius) = (&particles.pos, &particles.radius);
         let accs: Vec<Acc> = force
             .par_chunks_mut(CHUNK)
             .zip(torque.par_chunks_mut(CHUNK))
@@ -854,6 +860,12 @@ impl ForceProvider for Walls {
                 let mut buf = Vec::new();
                 for o in 0..fs.len() {
                     let i = b * CHUNK + o;
+                    if let Some(planes) = &planes
+                        && hs[o].is_empty()
+                        && planes.iter().all(|(point, normal)| (pos[i] - point).dot(normal) >= radius[i])
+                    {
+                        continue;
+                    }
                     let pred = if have_pred { Some((&pf[i], &pt[i])) } else { None };
                     particle_walls(walls, particles, i, dt, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
                 }
