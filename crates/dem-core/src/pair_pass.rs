@@ -143,12 +143,6 @@ pub(crate) struct PairContext<'a> {
     pub reach: f64,
 }
 
-impl Pending {
-    fn new() -> Self {
-        Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 }
-    }
-}
-
 /// Pairs waiting in a batch: (local pair index, i, j) per lane.
 struct Pending {
     batch: ContactBatch,
@@ -156,6 +150,12 @@ struct Pending {
     /// The law whose constants each lane holds.
     lane_law: [u32; LANES],
     len: usize,
+}
+
+impl Pending {
+    fn new() -> Self {
+        Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 }
+    }
 }
 
 impl PairContext<'_> {

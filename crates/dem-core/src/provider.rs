@@ -44,7 +44,9 @@ pub trait ForceProvider: Send + Sync {
         None
     }
 
-    /// Adds forces and torques (indexed like `particles`).
+    /// Adds forces and torques (indexed like `particles`) onto `force` and `torque`,
+    /// which hold this step's contact sums (add, never assign). While this runs the sums
+    /// are lent out: `particles.force` and `particles.torque` are empty.
     fn add_forces(&mut self, ctx: &StepContext, particles: &Particles, force: &mut [Vec3], torque: &mut [Vec3]) -> Result<(), RunError>;
 
     /// Called once the step is complete (update prescribed motion, record load cells).

@@ -114,8 +114,6 @@ pub struct Simulation {
     schedule: Schedule,
     batch: Vec<Option<BatchParams>>,
     batch_rolling: BatchRolling,
-    ext_force: Vec<Vec3>,
-    ext_torque: Vec<Vec3>,
     vel_pred: Vec<Vec3>,
     omega_pred: Vec<Vec3>,
     index_by_id: Vec<u32>,
@@ -259,8 +257,6 @@ impl Simulation {
             schedule: Schedule::default(),
             batch,
             batch_rolling,
-            ext_force: Vec::new(),
-            ext_torque: Vec::new(),
             vel_pred: Vec::new(),
             omega_pred: Vec::new(),
             index_by_id: Vec::new(),
@@ -577,40 +573,37 @@ impl Simulation {
         self.gather(None);
     }
 
-    /// Forces of the providers (walls, bonds), into the external-force buffers.
+    /// Forces of the providers (walls, bonds), added straight onto the contact sums.
+    /// The sums are lent to the providers, so `particles.force`/`torque` are empty for
+    /// the duration of `add_forces` (they are incomplete then anyway).
     fn provider_forces(&mut self) {
-        let n = self.particles.len();
         if self.providers.is_empty() {
-            self.ext_force.clear();
-            self.ext_torque.clear();
             return;
         }
-        self.ext_force.clear();
-        self.ext_force.resize(n, Vec3::zeros());
-        self.ext_torque.clear();
-        self.ext_torque.resize(n, Vec3::zeros());
+        let mut force = std::mem::take(&mut self.particles.force);
+        let mut torque = std::mem::take(&mut self.particles.torque);
         let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt };
         for prov in self.providers.iter_mut() {
-            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut self.ext_force, &mut self.ext_torque) {
+            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque) {
                 eprintln!("warning: provider {}: {e}", prov.name());
             }
         }
+        self.particles.force = force;
+        self.particles.torque = torque;
     }
 
-    /// Adds gravity and the providers' forces to the contact sums; with `kick =
+    /// Adds gravity to the force sums (contacts and providers); with `kick =
     /// Some(dt / 2)` it also applies the second half kick and returns the first particle
     /// (dense index) whose state is unstable.
     fn gather(&mut self, kick: Option<f64>) -> Option<usize> {
         let g = self.gravity;
-        let (ext_f, ext_t) = (&self.ext_force, &self.ext_torque);
-        let has_ext = !ext_f.is_empty();
         let (dt, domain) = (self.dt, &self.domain);
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia, radius, pos) = (&p.mass, &p.inv_mass, &p.inv_inertia, &p.radius, &p.pos);
         let bad: Vec<Option<usize>> = p
             .force
             .par_chunks_mut(BLOCK)
-            .zip(p.torque.par_chunks_mut(BLOCK))
+            .zip(p.torque.par_chunks(BLOCK))
             .zip(p.vel.par_chunks_mut(BLOCK))
             .zip(p.omega.par_chunks_mut(BLOCK))
             .enumerate()
@@ -618,14 +611,9 @@ impl Simulation {
                 let mut first_bad = None;
                 for o in 0..fs.len() {
                     let i = b * BLOCK + o;
-                    let (mut fi, mut ti) = (fs[o], ts[o]);
+                    let (mut fi, ti) = (fs[o], ts[o]);
                     fi += g * mass[i];
-                    if has_ext {
-                        fi += ext_f[i];
-                        ti += ext_t[i];
-                    }
                     fs[o] = fi;
-                    ts[o] = ti;
                     if let Some(half) = kick {
                         vs[o] += fi * (inv_mass[i] * half);
                         ws[o] += ti * (inv_inertia[i] * half);
