@@ -45,17 +45,16 @@ fn main() {
             chunks.push(t.elapsed().as_secs_f64() / 100.0);
         }
         chunks.sort_by(f64::total_cmp);
+        // Seconds per step: the fastest chunk and the median chunk.
         let (best, median) = (chunks[0], chunks[chunks.len() / 2]);
-        let timed = 1;
-        let secs = best;
         let n = s.particles().len();
         let (blocks, far) = s.pair_blocks();
         println!("pair loop: {blocks} blocks, {far} far pairs of {}", s.neighbour_search().list.len());
         let contacts = s.contacts().len() as f64 * 2.0 / n as f64;
         println!(
             "threads {threads}: {:.3e} particle-steps/s ({:.0} ns per particle-step; median {:.0} ns), {:.2} contacts/particle, {:.2} pairs/particle, {} rebuilds, {:.0} bytes/particle",
-            (timed * n as u64) as f64 / secs,
-            secs / (timed * n as u64) as f64 * 1e9,
+            n as f64 / best,
+            best / n as f64 * 1e9,
             median / n as f64 * 1e9,
             contacts,
             s.neighbour_search().list.len() as f64 / n as f64,
