@@ -443,6 +443,19 @@ fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6]
     Ok(())
 }
 
+/// Variant 0..6: rolling none, constant torque, EPSD2, each without and with
+/// `limit_force`.
+fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &[(PairInput, [f64; 6])]) -> Result<(), TestCaseError> {
+    let mut spec = match variant / 2 {
+        0 => LawSpec::default(),
+        1 => LawSpec::with_rolling("constant_torque"),
+        _ => LawSpec::with_rolling("epsd2"),
+    };
+    spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
+    let law = law(&spec, &glass_pair(restitution, mu, mu_r));
+    check_batch_against_pipeline(&law, inputs, 1e-7)
+}
+
 fn vec3_in(r: f64) -> impl Strategy<Value = Vec3> {
     (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
 }
@@ -491,13 +504,20 @@ proptest! {
         mu_r in 0.0f64..0.3,
         inputs in proptest::collection::vec(pair_input(), LANES),
     ) {
-        let mut spec = match variant / 2 {
-            0 => LawSpec::default(),
-            1 => LawSpec::with_rolling("constant_torque"),
-            _ => LawSpec::with_rolling("epsd2"),
-        };
-        spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
-        let law = law(&spec, &glass_pair(restitution, mu, mu_r));
-        check_batch_against_pipeline(&law, &inputs, 1e-7)?;
+        check_variant(variant, restitution, mu, mu_r, &inputs)?;
+    }
+
+    /// The same where no lane can slide (friction coefficient 1e3 to 1e4): the kernel's
+    /// first pass, which leaves the Coulomb branch out, is then the result, and must be
+    /// bit-identical too (above, most batches have a sliding lane and are redone in full).
+    #[test]
+    fn batch_kernel_equals_pipeline_when_nothing_slides(
+        variant in 0usize..6,
+        restitution in 0.05f64..1.0,
+        mu in 1e3f64..1e4,
+        mu_r in 0.0f64..0.3,
+        inputs in proptest::collection::vec(pair_input(), LANES),
+    ) {
+        check_variant(variant, restitution, mu, mu_r, &inputs)?;
     }
 }

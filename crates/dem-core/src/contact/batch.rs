@@ -232,10 +232,28 @@ impl ContactBatch {
         }
     }
 
-    /// The kernel. `ROLL`: 0 none, 1 constant torque, 2 EPSD2. Comments name the
-    /// effect file each block mirrors.
+    /// The kernel. `ROLL`: 0 none, 1 constant torque, 2 EPSD2.
+    ///
+    /// Sliding is rare where the kernel matters (packed beds: 0.15 % of the contacts of
+    /// the settled bed, 1 % of its batches), so a first pass leaves the Coulomb branch
+    /// (a square root and two divisions) out and says whether any lane slides; only then
+    /// is the batch evaluated again, in full, from its saved history. Lanes that do not
+    /// slide get the same bits either way.
     #[inline(always)]
     fn run<const ROLL: u8>(&mut self, dt: f64) {
+        let history = self.state;
+        if self.lanes::<ROLL, false>(dt) {
+            self.state = history;
+            self.lanes::<ROLL, true>(dt);
+        }
+    }
+
+    /// One pass over the lanes; `SLIDE`: whether the Coulomb branch is evaluated (without
+    /// it, sliding lanes get wrong results). Returns whether any lane slides. Comments
+    /// name the effect file each block mirrors.
+    #[inline(always)]
+    fn lanes<const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64) -> bool {
+        let mut any_sliding = false;
         for l in 0..LANES {
             // kinematics.rs: ContactKinematics::between + with_prediction.
             let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
@@ -294,7 +312,9 @@ impl ContactBatch {
             let cap = self.friction[l] * friction_load;
             let f2 = fx * fx + fy * fy + fz * fz;
             let sliding = f2 > cap * cap;
-            let scale = if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
+            any_sliding |= sliding;
+            let sliding = SLIDE && sliding;
+            let scale = if SLIDE && f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
             let (fx, fy, fz) = if sliding { (fx * scale, fy * scale, fz * scale) } else { (fx, fy, fz) };
             let (sx, sy, sz) = match (sliding, stiffness > 0.0) {
                 (false, _) => (sx, sy, sz),
@@ -389,6 +409,7 @@ impl ContactBatch {
             self.damping_loss[l] = damping_loss;
             self.friction_loss[l] = friction_loss;
         }
+        any_sliding
     }
 }
 
