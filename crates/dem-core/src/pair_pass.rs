@@ -42,6 +42,28 @@ pub(crate) struct Sink<'a> {
 }
 
 impl Sink<'_> {
+    /// [`add`](Self::add) without index checks.
+    ///
+    /// # Safety
+    /// `i` and `j` lie in `base..base + force.len()`, and `torque` and `coordination`
+    /// are as long as `force` (the schedule gives every block the particles its pairs
+    /// reach: `Schedule` tests that invariant; far pairs get all particles).
+    #[inline(always)]
+    unsafe fn add_unchecked(&mut self, i: usize, j: usize, f: Vec3, ti: Vec3, tj: Vec3) {
+        let (i, j) = (i - self.base, j - self.base);
+        debug_assert!(i < self.force.len() && j < self.force.len());
+        debug_assert!(self.torque.len() == self.force.len() && self.coordination.len() == self.force.len());
+        // SAFETY: the caller's contract.
+        unsafe {
+            *self.force.get_unchecked_mut(i) += f;
+            *self.force.get_unchecked_mut(j) -= f;
+            *self.torque.get_unchecked_mut(i) += ti;
+            *self.torque.get_unchecked_mut(j) += tj;
+            *self.coordination.get_unchecked_mut(i) += 1;
+            *self.coordination.get_unchecked_mut(j) += 1;
+        }
+    }
+
     #[inline(always)]
     fn add(&mut self, i: usize, j: usize, f: Vec3, ti: Vec3, tj: Vec3) {
         let (i, j) = (i - self.base, j - self.base);
@@ -226,8 +248,163 @@ impl PairContext<'_> {
         losses
     }
 
+    /// History slots per pair when every law batches (with the same rolling model) and
+    /// none acts beyond touching: the pair loop then needs no law dispatch per pair.
+    fn uniform_slots(&self) -> Option<usize> {
+        let slots = if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 };
+        let uniform = !self.laws.is_empty()
+            && self.batch.iter().all(Option::is_some)
+            && self.laws.iter().all(|l| l.state_len() == slots && !l.has_reach())
+            && self.stride == slots
+            && self.reach == 0.0;
+        uniform.then_some(slots)
+    }
+
     /// Contact forces of the pairs `k` of each row `(i, k range)`, in order.
     fn rows(
+        &self,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        match (self.uniform_slots(), self.periodic) {
+            (Some(3), false) => self.rows_batched::<3, false>(p, rows, data, sink),
+            (Some(3), true) => self.rows_batched::<3, true>(p, rows, data, sink),
+            (Some(6), false) => self.rows_batched::<6, false>(p, rows, data, sink),
+            (Some(6), true) => self.rows_batched::<6, true>(p, rows, data, sink),
+            _ => self.rows_mixed(p, rows, data, sink),
+        }
+    }
+
+    /// [`rows`](Self::rows) when every law batches ([`uniform_slots`](Self::uniform_slots)
+    /// is `SLOTS`): the same sums in the same order as [`rows_mixed`](Self::rows_mixed),
+    /// with the per-pair law dispatch, length checks and index checks left out.
+    fn rows_batched<const SLOTS: usize, const PERIODIC: bool>(
+        &self,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        let mut losses = (0.0, 0.0);
+        let mut queue = [Pending::new(), Pending::new()];
+        let mut cur = 0;
+        let n = p.pos.len();
+        let bodies = [p.vel.len(), p.omega.len(), p.vel_pred.len(), p.omega_pred.len()];
+        let scalars = [p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
+        assert!(bodies.iter().chain(&scalars).all(|&len| len == n));
+        let npairs = data.touch.len();
+        assert!(data.state.len() == npairs * SLOTS && data.force.len() == npairs);
+        let (neighbours, images) = (&self.list.neighbours[..], &self.list.images[..]);
+        let constant_torque = self.rolling == BatchRolling::ConstantTorque;
+        // SAFETY (all unchecked reads below): neighbour indices are below n and images
+        // below 27 (built so, checked when a list is restored from a checkpoint), every
+        // body array has length n, kinds are below ntypes (checked when particles are
+        // created), and k lies in the row's range, checked against the list and this
+        // block's pair arrays once per row.
+        let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
+        let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
+        for (i, range) in rows {
+            assert!(range.start >= data.base && range.end <= data.base + npairs && range.end <= neighbours.len());
+            assert!(!PERIODIC || range.end <= images.len());
+            let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
+            let (vi, wi, vpi, wpi, imi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_mass[i], p.inv_inertia[i]);
+            let law_row = &self.law_index[ki * self.ntypes..(ki + 1) * self.ntypes];
+            for k in range {
+                let j = unsafe { *neighbours.get_unchecked(k) } as usize;
+                let lk = k - data.base;
+                let mut d = xi - at(p.pos, j);
+                if PERIODIC {
+                    d += unsafe { *self.shifts.get_unchecked(*images.get_unchecked(k) as usize) };
+                }
+                let d2 = d.norm_squared();
+                let rj = at_f(p.radius, j);
+                let rs = ri + rj;
+                let history = lk * SLOTS;
+                if d2 >= rs * rs {
+                    // Apart: the contact (if any) ended, drop its history.
+                    let touch = unsafe { data.touch.get_unchecked_mut(lk) };
+                    if *touch != 0 {
+                        *touch = 0;
+                        unsafe { data.state.get_unchecked_mut(history..history + SLOTS) }.fill(0.0);
+                    }
+                    continue;
+                }
+                let li = unsafe { *law_row.get_unchecked(*p.kind.get_unchecked(j) as usize) } as u32;
+                let pending = &mut queue[cur];
+                // The queue is flushed when it holds LANES pairs, so len < LANES here.
+                let l = pending.len & (LANES - 1);
+                if pending.lane_law[l] != li {
+                    let params = self.batch[li as usize].as_ref().expect("every law batches (uniform_slots)");
+                    pending.batch.set_params(l, params);
+                    pending.lane_law[l] = li;
+                }
+                let input = PairInput {
+                    delta: d,
+                    r_i: ri,
+                    r_j: rj,
+                    inv_mass_sum: imi + at_f(p.inv_mass, j),
+                    inv_inertia_sum: if constant_torque { iii + at_f(p.inv_inertia, j) } else { 0.0 },
+                    dv: vi - at(p.vel, j),
+                    w_i: wi,
+                    w_j: at(p.omega, j),
+                    dv_pred: vpi - at(p.vel_pred, j),
+                    w_i_pred: wpi,
+                    w_j_pred: at(p.omega_pred, j),
+                };
+                let state = unsafe { &*(data.state.as_ptr().add(history) as *const [f64; SLOTS]) };
+                pending.batch.set_array(l, &input, state);
+                pending.lanes[l] = (lk as u32, i as u32, j as u32);
+                pending.len += 1;
+                if pending.len == LANES {
+                    cur = 1 - cur;
+                    self.flush_batched::<SLOTS>(&mut queue[cur], data, sink, &mut losses);
+                }
+            }
+        }
+        self.flush_batched::<SLOTS>(&mut queue[1 - cur], data, sink, &mut losses);
+        self.flush_batched::<SLOTS>(&mut queue[cur], data, sink, &mut losses);
+        losses
+    }
+
+    /// [`flush`](Self::flush) for [`rows_batched`](Self::rows_batched).
+    #[inline(always)]
+    fn flush_batched<const SLOTS: usize>(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut (f64, f64)) {
+        if pending.len == 0 {
+            return;
+        }
+        let b = &mut pending.batch;
+        b.evaluate(self.rolling, self.dt);
+        for l in 0..pending.len.min(LANES) {
+            let (lk, i, j) = pending.lanes[l];
+            let lk = lk as usize;
+            // SAFETY: the pair index was checked against this block's pair arrays when
+            // the lane was filled (`rows_batched`), where state has SLOTS slots per pair.
+            let (state, touch) =
+                unsafe { (&mut *(data.state.as_mut_ptr().add(lk * SLOTS) as *mut [f64; SLOTS]), data.touch.get_unchecked_mut(lk)) };
+            for (c, s) in state.iter_mut().enumerate().take(6) {
+                *s = b.state[c][l];
+            }
+            if !b.active[l] {
+                *touch = 0;
+                continue;
+            }
+            let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+            let f = v(&b.force);
+            // SAFETY: i and j are the pair's particles, both in this block's sink.
+            unsafe { sink.add_unchecked(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j)) };
+            *touch = 1;
+            unsafe { *data.force.get_unchecked_mut(lk) = f };
+            losses.0 += b.damping_loss[l];
+            losses.1 += b.friction_loss[l];
+        }
+        pending.len = 0;
+    }
+
+    /// Contact forces of the pairs `k` of each row `(i, k range)`, in order, with a law
+    /// looked up per pair: any mix of batched and per-pair laws, and laws with a reach.
+    fn rows_mixed(
         &self,
         p: &Bodies,
         rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,

@@ -608,22 +608,25 @@ impl Simulation {
             .zip(p.omega.par_chunks_mut(BLOCK))
             .enumerate()
             .map(|(b, (((fs, ts), vs), ws))| {
+                // Every slice cut to the block's length, so the loops need no index checks.
+                let n = fs.len();
+                let rows = b * BLOCK..b * BLOCK + n;
+                let (ts, vs, ws) = (&ts[..n], &mut vs[..n], &mut ws[..n]);
+                let (mass, inv_mass, inv_inertia) = (&mass[rows.clone()], &inv_mass[rows.clone()], &inv_inertia[rows.clone()]);
+                let (radius, pos) = (&radius[rows.clone()], &pos[rows]);
+                for (f, &m) in fs.iter_mut().zip(mass) {
+                    *f += g * m;
+                }
+                let half = kick?;
                 let mut first_bad = None;
-                for o in 0..fs.len() {
-                    let i = b * BLOCK + o;
-                    let (mut fi, ti) = (fs[o], ts[o]);
-                    fi += g * mass[i];
-                    fs[o] = fi;
-                    if let Some(half) = kick {
-                        vs[o] += fi * (inv_mass[i] * half);
-                        ws[o] += ti * (inv_inertia[i] * half);
-                        let (x, v, w) = (&pos[i], &vs[o], &ws[o]);
-                        let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
-                        if first_bad.is_none()
-                            && !(finite && v.norm_squared() * dt * dt <= 0.0625 * radius[i] * radius[i] && domain.contains(x))
-                        {
-                            first_bad = Some(i);
-                        }
+                for o in 0..n {
+                    vs[o] += fs[o] * (inv_mass[o] * half);
+                    ws[o] += ts[o] * (inv_inertia[o] * half);
+                    let (x, v, w) = (&pos[o], &vs[o], &ws[o]);
+                    let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
+                    let stable = finite && v.norm_squared() * dt * dt <= 0.0625 * radius[o] * radius[o] && domain.contains(x);
+                    if !stable && first_bad.is_none() {
+                        first_bad = Some(b * BLOCK + o);
                     }
                 }
                 first_bad
@@ -672,11 +675,15 @@ impl Simulation {
                 .zip(p.torque.par_chunks_mut(BLOCK))
                 .enumerate()
                 .map(|(b, ((((((xs, vs), ws), vps), wps), fs), ts))| {
-                    let mut far = !complete;
-                    for o in 0..xs.len() {
-                        let i = b * BLOCK + o;
-                        let dv = fs[o] * (im[i] * half);
-                        let dw = ts[o] * (ii[i] * half);
+                    // Every slice cut to the block's length, so the loop needs no index checks.
+                    let n = xs.len();
+                    let rows = b * BLOCK..b * BLOCK + n;
+                    let (vs, ws, vps, wps, fs, ts) = (&mut vs[..n], &mut ws[..n], &mut vps[..n], &mut wps[..n], &mut fs[..n], &mut ts[..n]);
+                    let (im, ii) = (&im[rows.clone()], &ii[rows.clone()]);
+                    let reference = if complete { &reference[rows] } else { &[][..] };
+                    for o in 0..n {
+                        let dv = fs[o] * (im[o] * half);
+                        let dw = ts[o] * (ii[o] * half);
                         vs[o] += dv;
                         xs[o] += vs[o] * dt;
                         ws[o] += dw;
@@ -687,11 +694,8 @@ impl Simulation {
                         // The forces are used up: zero them for this step's sums.
                         fs[o] = Vec3::zeros();
                         ts[o] = Vec3::zeros();
-                        if !far {
-                            far = (xs[o] - reference[i]).norm_squared() > limit;
-                        }
                     }
-                    far
+                    !complete || xs.iter().zip(reference).any(|(x, r)| (x - r).norm_squared() > limit)
                 })
                 .collect();
             far.into_iter().any(|x| x)

@@ -172,6 +172,24 @@ impl ContactBatch {
     /// Loads lane `l` with a pair and its history (`state`: 3 slots, or 6 for `epsd2`).
     #[inline(always)]
     pub fn set(&mut self, l: usize, p: &PairInput, state: &[f64]) {
+        self.set_pair(l, p);
+        for (s, &v) in self.state.iter_mut().zip(state) {
+            s[l] = v;
+        }
+    }
+
+    /// [`set`](Self::set) with a history of a length known at compile time (the pair
+    /// loop's fast path: no length checks per slot).
+    #[inline(always)]
+    pub(crate) fn set_array<const S: usize>(&mut self, l: usize, p: &PairInput, state: &[f64; S]) {
+        self.set_pair(l, p);
+        for (c, &v) in state.iter().enumerate().take(6) {
+            self.state[c][l] = v;
+        }
+    }
+
+    #[inline(always)]
+    fn set_pair(&mut self, l: usize, p: &PairInput) {
         for c in 0..3 {
             self.delta[c][l] = p.delta[c];
             self.dv[c][l] = p.dv[c];
@@ -185,9 +203,6 @@ impl ContactBatch {
         self.r_j[l] = p.r_j;
         self.inv_mass_sum[l] = p.inv_mass_sum;
         self.inv_inertia_sum[l] = p.inv_inertia_sum;
-        for (s, &v) in self.state.iter_mut().zip(state) {
-            s[l] = v;
-        }
     }
 
     /// The tangential force of lane `l` [N].
