@@ -49,33 +49,43 @@ fn contact_kernel(c: &mut Criterion) {
         g.bench_function(name, |b| b.iter(|| black_box(law.evaluate(black_box(&kin), &mut state))));
     }
     g.finish();
-    // The same contact 8 times through the SIMD batch kernel (per-contact throughput).
+    // Eight contacts through the SIMD batch kernel (per-contact throughput), as in a
+    // packed bed: a spring below the Coulomb cap that does not grow (no tangential
+    // motion), so no lane slides; and the worst case, where every lane slides each time
+    // and the kernel's second, full pass runs too.
     let (params, rolling) = fast.batch_params().unwrap();
-    let input = PairInput {
+    let input = |dv: Vec3, w: Vec3| PairInput {
         delta: Vec3::new(0.0, 0.0, 1.899e-3),
         r_i: r,
         r_j: r,
         inv_mass_sum: 2.0 / m,
         inv_inertia_sum: 2.0 / (0.4 * m * r * r),
-        dv: Vec3::new(1e-3, 2e-3, -1e-3),
-        w_i: Vec3::new(0.1, -0.2, 0.3),
+        dv,
+        w_i: w,
         w_j: Vec3::zeros(),
-        dv_pred: Vec3::new(1e-3, 2e-3, -1e-3),
-        w_i_pred: Vec3::new(0.1, -0.2, 0.3),
+        dv_pred: dv,
+        w_i_pred: w,
         w_j_pred: Vec3::zeros(),
     };
-    let mut batch = ContactBatch::default();
-    for l in 0..LANES {
-        batch.set_params(l, &params);
-        batch.set(l, &input, &[1e-7, -2e-7, 0.0, 1e-9, 0.0, -1e-9]);
-    }
+    let sticking = input(Vec3::new(0.0, 0.0, -1e-3), Vec3::zeros());
+    let sliding = input(Vec3::new(1e-3, 2e-3, -1e-3), Vec3::new(0.1, -0.2, 0.3));
     let mut g = c.benchmark_group("contact");
     g.throughput(Throughput::Elements(LANES as u64));
-    g.bench_function("hertz_mindlin_epsd2_batch8", |b| {
-        b.iter(|| {
-            black_box(&mut batch).evaluate(rolling, 2e-6);
-        })
-    });
+    for (name, pair, history) in [
+        ("hertz_mindlin_epsd2_batch8", sticking, [1e-9, -2e-9, 0.0, 1e-9, 0.0, -1e-9]),
+        ("hertz_mindlin_epsd2_batch8_sliding", sliding, [1e-3, -2e-3, 0.0, 1e-9, 0.0, -1e-9]),
+    ] {
+        let mut batch = ContactBatch::default();
+        for l in 0..LANES {
+            batch.set_params(l, &params);
+            batch.set(l, &pair, &history);
+        }
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                black_box(&mut batch).evaluate(rolling, 2e-6);
+            })
+        });
+    }
     g.finish();
 }
 
