@@ -230,15 +230,19 @@ fn periodic_gas(threads: usize, law: LawSpec, batched: bool) -> Simulation {
 }
 
 #[test]
-fn many_blocks_bit_identical_for_one_and_two_threads() {
-    // Reference 7, item 15, with enough particles for the parallel loops to split: 1 and
-    // 2 threads give bit-identical states and energy budgets.
-    let (a, b) = (periodic_gas(1, LawSpec::with_rolling("epsd2"), true), periodic_gas(2, LawSpec::with_rolling("epsd2"), true));
-    assert_eq!(b.threads(), 2);
-    for id in 0..1500 {
-        assert_eq!(bits(&a, id), bits(&b, id), "particle {id}: 1 and 2 threads differ");
+fn many_blocks_bit_identical_for_any_thread_count() {
+    // Reference 7, item 15, with enough particles for the parallel loops to split: 1, 2,
+    // 3 and 4 threads (more threads than this machine's cores: odd blocks wait for busy
+    // or descheduled neighbours) give bit-identical states and energy budgets.
+    let a = periodic_gas(1, LawSpec::with_rolling("epsd2"), true);
+    for threads in 2..=4 {
+        let b = periodic_gas(threads, LawSpec::with_rolling("epsd2"), true);
+        assert_eq!(b.threads(), threads);
+        for id in 0..1500 {
+            assert_eq!(bits(&a, id), bits(&b, id), "particle {id}: 1 and {threads} threads differ");
+        }
+        assert_eq!(a.energy(), b.energy(), "energy budgets differ at {threads} threads");
     }
-    assert_eq!(a.energy(), b.energy(), "energy budgets differ");
 }
 
 #[test]

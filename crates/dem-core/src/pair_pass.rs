@@ -5,11 +5,13 @@
 //! Rows of the half list (all j > i) are cut into blocks at every list build so that
 //! the pairs of block b reach no further than the end of block b + 1 ([`Schedule`]).
 //! Blocks of even index then run in parallel (block b writes only to particles of
-//! blocks b and b + 1, so no two of them touch the same particle), then the odd ones,
-//! then, on one thread, the few "far" pairs that reach beyond (periodic wrap-around,
-//! very large particles). One thread runs the same schedule in the same order, so the
-//! sums are bit-identical for any thread count, with no per-pair results to gather in
-//! a second pass (only each pair's force is kept, for `Simulation::contacts`).
+//! blocks b and b + 1, so no two of them touch the same particle), and the odd ones
+//! each as soon as its two even neighbours are done; then, on one thread, the few
+//! "far" pairs that reach beyond (periodic wrap-around, very large particles). Every
+//! particle gets its even block's pairs before its odd block's, whatever the number of
+//! threads, so the sums are bit-identical for any thread count, with no per-pair
+//! results to gather in a second pass (only each pair's force is kept, for
+//! `Simulation::contacts`).
 //!
 //! Contacts of the core law are evaluated [`LANES`] at a time through
 //! [`ContactBatch`]; any other law goes through its effect list pair by pair.
@@ -19,6 +21,38 @@ use crate::contact::{ContactKinematics, ContactLaw};
 use crate::math::Vec3;
 use crate::neighbour::{BLOCK, PairList};
 use rayon::prelude::*;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// The particle sums, shared by the block tasks of the pair loop; which task may write
+/// which particles is decided by the schedule ([`PairContext::run`]).
+struct SharedSums {
+    force: *mut Vec3,
+    torque: *mut Vec3,
+    coordination: *mut u32,
+}
+
+// SAFETY: the pointers are only turned into slices by `range`, whose callers guarantee
+// that no two live slices overlap.
+unsafe impl Sync for SharedSums {}
+
+impl SharedSums {
+    /// The sums of particles `lo..hi`.
+    ///
+    /// # Safety
+    /// `hi` is within the arrays, and no other live `Sink` covers any of `lo..hi`.
+    unsafe fn range(&self, lo: usize, hi: usize) -> Sink<'_> {
+        // SAFETY: the caller's contract.
+        unsafe {
+            Sink {
+                base: lo,
+                force: std::slice::from_raw_parts_mut(self.force.add(lo), hi - lo),
+                torque: std::slice::from_raw_parts_mut(self.torque.add(lo), hi - lo),
+                coordination: std::slice::from_raw_parts_mut(self.coordination.add(lo), hi - lo),
+            }
+        }
+    }
+}
 
 /// Read-only particle arrays the pair loop needs.
 pub(crate) struct Bodies<'a> {
@@ -183,57 +217,82 @@ impl Pending {
 impl PairContext<'_> {
     /// Contact forces of every pair, added into `sums` (which must start at zero).
     /// Returns the energy dissipated by damping and by friction.
+    ///
+    /// Even blocks come first, then odd ones; an odd block b waits only for its even
+    /// neighbours b - 1 and b + 1 (the only blocks whose particles it shares), not for
+    /// every even block, so no thread idles at a barrier between the two halves. Every
+    /// particle still receives its sums in the same order (its even block's pairs before
+    /// its odd block's), so the result is the same for any thread count.
     pub fn run(&self, p: &Bodies, pairs: PairData, sums: Sink) -> (f64, f64) {
         let PairData { touch, state, force: pair_force, .. } = pairs;
         let Sink { force, torque, coordination, .. } = sums;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
         let nb = self.schedule.blocks();
-        let mut losses = (0.0, 0.0);
-        for parity in 0..2 {
-            // Split the per-pair and per-particle arrays at block boundaries and hand the
-            // blocks of this parity out as jobs.
-            let mut jobs = Vec::with_capacity(nb / 2 + 1);
-            let (mut t, mut s, mut pf) = (&mut touch[..], &mut state[..], &mut pair_force[..]);
-            let (mut f, mut tq, mut c) = (&mut force[..], &mut torque[..], &mut coordination[..]);
-            let mut sink_at = 0usize;
-            for b in 0..nb {
-                let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
-                let len = (offsets[r1] - offsets[r0]) as usize;
-                let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
-                let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
-                let (p0, p1) = std::mem::take(&mut pf).split_at_mut(len);
-                (t, s, pf) = (t1, s1, p1);
-                if b % 2 != parity {
-                    continue;
+        assert!(torque.len() == force.len() && coordination.len() == force.len() && force.len() + 1 >= offsets.len());
+        // Each block's pair arrays (disjoint), split up front; the task of the block takes
+        // them (the lock is never contended).
+        let mut blocks = Vec::with_capacity(nb);
+        let (mut t, mut s, mut pf) = (&mut touch[..], &mut state[..], &mut pair_force[..]);
+        for b in 0..nb {
+            let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
+            let len = (offsets[r1] - offsets[r0]) as usize;
+            let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
+            let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
+            let (p0, p1) = std::mem::take(&mut pf).split_at_mut(len);
+            (t, s, pf) = (t1, s1, p1);
+            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0 }, (0.0, 0.0))));
+        }
+        let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
+        let next = AtomicUsize::new(0);
+        let done: Vec<AtomicBool> = (0..nb).map(|_| AtomicBool::new(false)).collect();
+        let sums = SharedSums { force: force.as_mut_ptr(), torque: torque.as_mut_ptr(), coordination: coordination.as_mut_ptr() };
+        let worker = || {
+            loop {
+                let slot = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&b) = order.get(slot) else { break };
+                if b % 2 == 1 {
+                    // Every even block was handed out before any odd one, so these are
+                    // running or done: the wait is short and cannot deadlock.
+                    for n in [b - 1, b + 1] {
+                        let mut spins = 0u32;
+                        while n < nb && !done[n].load(Ordering::Acquire) {
+                            // Spin briefly, then let a descheduled neighbour's thread run.
+                            spins += 1;
+                            if spins < 1 << 10 {
+                                std::hint::spin_loop();
+                            } else {
+                                std::thread::yield_now();
+                            }
+                        }
+                    }
                 }
+                let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
                 // Particles of blocks b and b + 1.
                 let end = starts[(b + 2).min(nb)] as usize;
-                let skip = r0 - sink_at;
-                let (_, f1) = std::mem::take(&mut f).split_at_mut(skip);
-                let (_, tq1) = std::mem::take(&mut tq).split_at_mut(skip);
-                let (_, c1) = std::mem::take(&mut c).split_at_mut(skip);
-                let (fa, fb) = f1.split_at_mut(end - r0);
-                let (ta, tb) = tq1.split_at_mut(end - r0);
-                let (ca, cb) = c1.split_at_mut(end - r0);
-                (f, tq, c, sink_at) = (fb, tb, cb, end);
-                let data = PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0 };
-                let sink = Sink { base: r0, force: fa, torque: ta, coordination: ca };
-                jobs.push((b, data, sink));
+                // SAFETY: the particles r0..end are written by this block and by its
+                // neighbours b - 1 and b + 1 only; same-parity blocks never share particles,
+                // and an odd block starts only after both even neighbours are done (the
+                // Acquire above pairs with their Release below).
+                let mut sink = unsafe { sums.range(r0, end) };
+                let mut guard = blocks[b].lock().expect("a block's task never panics while holding it");
+                let (data, losses) = &mut *guard;
+                let rows = (r0..r1).map(|i| (i, offsets[i] as usize..self.schedule.near_end[i] as usize));
+                *losses = self.rows(p, rows, data, &mut sink);
+                drop(guard);
+                done[b].store(true, Ordering::Release);
             }
-            let sched = self.schedule;
-            let block_losses: Vec<(f64, f64)> = jobs
-                .into_par_iter()
-                .map(|(b, mut data, mut sink)| {
-                    let rows = (starts[b] as usize..starts[b + 1] as usize).map(|i| (i, offsets[i] as usize..sched.near_end[i] as usize));
-                    self.rows(p, rows, &mut data, &mut sink)
-                })
-                .collect();
-            for (dl, fl) in block_losses {
-                losses.0 += dl;
-                losses.1 += fl;
-            }
+        };
+        let threads = rayon::current_num_threads().min(nb.div_ceil(2)).max(1);
+        (0..threads).into_par_iter().for_each(|_| worker());
+        // The losses in block order (even, then odd), then the far pairs'.
+        let mut losses = (0.0, 0.0);
+        let mut blocks: Vec<_> = blocks.into_iter().map(|m| m.into_inner().expect("no task panicked")).collect();
+        for &b in &order {
+            losses.0 += blocks[b].1.0;
+            losses.1 += blocks[b].1.1;
         }
+        drop(blocks.drain(..));
         if !self.schedule.far_rows.is_empty() {
             let rows = self.schedule.far_rows.iter().map(|&i| {
                 let i = i as usize;
