@@ -35,6 +35,7 @@ fn main() {
         // The timed block runs at dt = 2e-6 s, as the LIGGGHTS deck.
         s.set_dt(2e-6).unwrap();
         s.run_steps(500).unwrap();
+        s.reset_timings();
         let builds = s.neighbour_search().builds;
         // Timed in chunks of 100 steps: the fastest chunk is the figure least disturbed
         // by other jobs on the machine; the median is printed beside it.
@@ -61,5 +62,6 @@ fn main() {
             s.neighbour_search().builds - builds,
             s.bytes_per_particle()
         );
+        println!("  time: {}", s.timings());
     }
 }

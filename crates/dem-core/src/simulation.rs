@@ -26,6 +26,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Instant;
 
 /// The stable time-step limit and what sets it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -114,6 +115,7 @@ pub struct Simulation {
     schedule: Schedule,
     batch: Vec<Option<BatchParams>>,
     batch_rolling: BatchRolling,
+    timings: StepTimings,
     vel_pred: Vec<Vec3>,
     omega_pred: Vec<Vec3>,
     index_by_id: Vec<u32>,
@@ -257,6 +259,7 @@ impl Simulation {
             schedule: Schedule::default(),
             batch,
             batch_rolling,
+            timings: StepTimings::default(),
             vel_pred: Vec::new(),
             omega_pred: Vec::new(),
             index_by_id: Vec::new(),
@@ -620,9 +623,11 @@ impl Simulation {
                 let half = kick?;
                 let mut first_bad = None;
                 for o in 0..n {
-                    vs[o] += fs[o] * (inv_mass[o] * half);
-                    ws[o] += ts[o] * (inv_inertia[o] * half);
-                    let (x, v, w) = (&pos[o], &vs[o], &ws[o]);
+                    // Locals, not the arrays, are read back (store forwarding, as above).
+                    let v = vs[o] + fs[o] * (inv_mass[o] * half);
+                    let w = ws[o] + ts[o] * (inv_inertia[o] * half);
+                    (vs[o], ws[o]) = (v, w);
+                    let x = &pos[o];
                     let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
                     let stable = finite && v.norm_squared() * dt * dt <= 0.0625 * radius[o] * radius[o] && domain.contains(x);
                     if !stable && first_bad.is_none() {
@@ -653,6 +658,7 @@ impl Simulation {
     }
 
     fn step_inner(&mut self) -> Result<(), RunError> {
+        let t0 = Instant::now();
         let (dt, half) = (self.dt, 0.5 * self.dt);
         // First half kick and drift, checking on the way whether the skin is used up.
         let moved_far = {
@@ -681,16 +687,20 @@ impl Simulation {
                     let (vs, ws, vps, wps, fs, ts) = (&mut vs[..n], &mut ws[..n], &mut vps[..n], &mut wps[..n], &mut fs[..n], &mut ts[..n]);
                     let (im, ii) = (&im[rows.clone()], &ii[rows.clone()]);
                     let reference = if complete { &reference[rows] } else { &[][..] };
+                    // New values are kept in locals, not read back from the arrays: a
+                    // 16-byte load across the two stores of a Vec3 stalls store forwarding.
                     for o in 0..n {
                         let dv = fs[o] * (im[o] * half);
                         let dw = ts[o] * (ii[o] * half);
-                        vs[o] += dv;
-                        xs[o] += vs[o] * dt;
-                        ws[o] += dw;
+                        let v = vs[o] + dv;
+                        let w = ws[o] + dw;
+                        vs[o] = v;
+                        xs[o] += v * dt;
+                        ws[o] = w;
                         // Velocities predicted at the force time t + dt (second order), for
                         // the velocity-dependent forces (dashpots, spring increments).
-                        vps[o] = vs[o] + dv;
-                        wps[o] = ws[o] + dw;
+                        vps[o] = v + dv;
+                        wps[o] = w + dw;
                         // The forces are used up: zero them for this step's sums.
                         fs[o] = Vec3::zeros();
                         ts[o] = Vec3::zeros();
@@ -700,12 +710,24 @@ impl Simulation {
                 .collect();
             far.into_iter().any(|x| x)
         };
+        let t1 = Instant::now();
         if moved_far {
             self.rebuild()?;
         }
+        let t2 = Instant::now();
         self.pair_forces(true, true);
+        let t3 = Instant::now();
         self.provider_forces();
+        let t4 = Instant::now();
         let bad = self.gather(Some(half));
+        let t5 = Instant::now();
+        let tm = &mut self.timings;
+        tm.kick_drift += (t1 - t0).as_secs_f64();
+        tm.neighbour += (t2 - t1).as_secs_f64();
+        tm.pairs += (t3 - t2).as_secs_f64();
+        tm.providers += (t4 - t3).as_secs_f64();
+        tm.kick_check += (t5 - t4).as_secs_f64();
+        tm.steps += 1;
         self.step += 1;
         self.time += dt;
         let ctx = StepContext { step: self.step, time: self.time, dt };
@@ -947,7 +969,19 @@ impl Simulation {
             energy_start,
             energy: self.energy(),
             neighbour_builds: self.search.builds,
+            timings: self.timings,
         })
+    }
+
+    /// Wall-clock time spent in each part of the steps taken since this simulation was
+    /// made (or since [`reset_timings`](Self::reset_timings)).
+    pub fn timings(&self) -> StepTimings {
+        self.timings
+    }
+
+    /// Starts the [`timings`](Self::timings) afresh.
+    pub fn reset_timings(&mut self) {
+        self.timings = StepTimings::default();
     }
 
     /// Saves the complete state atomically (never a half-written file).
@@ -1072,4 +1106,63 @@ pub struct RunSummary {
     pub energy: EnergyBudget,
     /// Pair-list builds so far.
     pub neighbour_builds: u64,
+    /// Where the wall-clock time of the steps went (since the simulation was made).
+    #[serde(default)]
+    pub timings: StepTimings,
+}
+
+/// Wall-clock seconds spent in each part of the time steps, summed over steps (the
+/// breakdown LIGGGHTS prints after a run as Pair / Neigh / Modify / Other).
+///
+/// ```
+/// let t = dem_core::simulation::StepTimings { pairs: 3.0, kick_drift: 1.0, steps: 10, ..Default::default() };
+/// assert_eq!(t.total(), 4.0);
+/// assert_eq!(t.per_particle_step(t.pairs, 100), 3.0 / 1000.0);
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepTimings {
+    /// First half kick, drift and the skin check [s].
+    pub kick_drift: f64,
+    /// Neighbour-list rebuilds (cell sort, list, history carry-over, schedule) [s].
+    pub neighbour: f64,
+    /// Contact forces: the pair loop [s].
+    pub pairs: f64,
+    /// Force providers (walls, bonds, ...) [s].
+    pub providers: f64,
+    /// Gravity, second half kick and the stability check [s].
+    pub kick_check: f64,
+    /// Steps timed.
+    pub steps: u64,
+}
+
+impl StepTimings {
+    /// All parts together [s].
+    pub fn total(&self) -> f64 {
+        self.kick_drift + self.neighbour + self.pairs + self.providers + self.kick_check
+    }
+
+    /// `seconds` (one of the parts, or the total) per particle-step, for `particles`
+    /// particles [s].
+    pub fn per_particle_step(&self, seconds: f64, particles: usize) -> f64 {
+        seconds / (self.steps.max(1) as f64 * particles.max(1) as f64)
+    }
+}
+
+impl std::fmt::Display for StepTimings {
+    /// One line: each part's share of the total.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let total = self.total().max(1e-300);
+        let parts = [
+            ("pairs", self.pairs),
+            ("neighbour", self.neighbour),
+            ("providers", self.providers),
+            ("kick+drift", self.kick_drift),
+            ("kick+check", self.kick_check),
+        ];
+        write!(f, "{:.3} s in {} steps:", self.total(), self.steps)?;
+        for (name, t) in parts {
+            write!(f, " {name} {:.1} %", 100.0 * t / total)?;
+        }
+        Ok(())
+    }
 }
