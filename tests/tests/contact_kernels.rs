@@ -406,20 +406,9 @@ fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6]
     for (l, (p, state)) in inputs.iter().enumerate() {
         let d = p.delta;
         let (v_i, w_i, w_j) = (p.dv, p.w_i, p.w_j);
-        let kin = ContactKinematics::between(
-            d,
-            d.norm(),
-            p.r_i,
-            p.r_j,
-            1.0 / p.inv_mass_sum,
-            1.0 / p.inv_inertia_sum,
-            &v_i,
-            &Vec3::zeros(),
-            &w_i,
-            &w_j,
-            dt,
-        )
-        .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+        let kin =
+            ContactKinematics::between(d, d.norm(), p.r_i, p.r_j, p.m_eff, 1.0 / p.inv_inertia_sum, &v_i, &Vec3::zeros(), &w_i, &w_j, dt)
+                .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
         let mut st = state[..law.state_len()].to_vec();
         let load = law.evaluate(&kin, &mut st);
         prop_assert_eq!(batch.active[l], load.active, "lane {}: active", l);
@@ -478,7 +467,8 @@ fn pair_input() -> impl Strategy<Value = (PairInput, [f64; 6])> {
                 delta,
                 r_i,
                 r_j,
-                inv_mass_sum: 1.0 / m_i + 1.0 / m_j,
+                r_eff: r_i * r_j / (r_i + r_j),
+                m_eff: 1.0 / (1.0 / m_i + 1.0 / m_j),
                 inv_inertia_sum: 1.0 / (0.4 * m_i * r_i * r_i) + 1.0 / (0.4 * m_j * r_j * r_j),
                 dv,
                 w_i,

@@ -8,7 +8,7 @@ use dem_core::{EffectRegistry, Simulation, bench_scenes::settled_bed};
 fn main() {
     let steps: u64 = std::env::args().nth(1).map(|a| a.parse().expect("a number")).unwrap_or(100);
     let mut scene = settled_bed(27, 28, 1e-5);
-    scene.run.threads = std::env::var("T").map(|t| t.parse().unwrap()).unwrap_or(1);
+    scene.run.threads = std::env::var("DEM_THREADS").map_or(1, |t| t.parse().expect("DEM_THREADS: a number"));
     let mut sim = Simulation::from_scene(&scene, &EffectRegistry::with_core()).unwrap();
     let cache = std::env::temp_dir().join("dem_bed_27_28_30000.json");
     sim.restore_checkpoint(&cache).expect("run the settled_bed example first");

@@ -119,6 +119,24 @@ pub(crate) struct PairData<'a> {
     pub state: &'a mut [f64],
     /// Force on i of the last evaluation (valid where `touch` is 1).
     pub force: &'a mut [Vec3],
+    /// Effective radius and mass of each pair ([`pair_constants`]).
+    pub consts: &'a [[f64; 2]],
+}
+
+/// The effective radius r_i r_j / (r_i + r_j) and mass 1 / (1/m_i + 1/m_j) of every pair
+/// of `list`, computed once per list build (radii and masses never change), in the same
+/// operations as [`ContactKinematics::between`] and the pair loop, so that both paths
+/// keep giving the same bits.
+pub(crate) fn pair_constants(list: &PairList, radius: &[f64], inv_mass: &[f64]) -> Vec<[f64; 2]> {
+    let mut out = Vec::with_capacity(list.len());
+    for i in 0..list.offsets.len().saturating_sub(1) {
+        let (ri, imi) = (radius[i], inv_mass[i]);
+        for &j in &list.neighbours[list.offsets[i] as usize..list.offsets[i + 1] as usize] {
+            let (rj, imj) = (radius[j as usize], inv_mass[j as usize]);
+            out.push([ri * rj / (ri + rj), 1.0 / (imi + imj)]);
+        }
+    }
+    out
 }
 
 /// How the rows are cut into blocks, derived from the list at every build.
@@ -224,7 +242,7 @@ impl PairContext<'_> {
     /// particle still receives its sums in the same order (its even block's pairs before
     /// its odd block's), so the result is the same for any thread count.
     pub fn run(&self, p: &Bodies, pairs: PairData, sums: Sink) -> (f64, f64) {
-        let PairData { touch, state, force: pair_force, .. } = pairs;
+        let PairData { touch, state, force: pair_force, consts, .. } = pairs;
         let Sink { force, torque, coordination, .. } = sums;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
@@ -241,7 +259,8 @@ impl PairContext<'_> {
             let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
             let (p0, p1) = std::mem::take(&mut pf).split_at_mut(len);
             (t, s, pf) = (t1, s1, p1);
-            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0 }, (0.0, 0.0))));
+            let consts = &consts[offsets[r0] as usize..offsets[r1] as usize];
+            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0, consts }, (0.0, 0.0))));
         }
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
@@ -298,7 +317,7 @@ impl PairContext<'_> {
                 let i = i as usize;
                 (i, self.schedule.near_end[i] as usize..offsets[i + 1] as usize)
             });
-            let mut data = PairData { base: 0, touch, state, force: pair_force };
+            let mut data = PairData { base: 0, touch, state, force: pair_force, consts };
             let mut sink = Sink { base: 0, force, torque, coordination };
             let (dl, fl) = self.rows(p, rows, &mut data, &mut sink);
             losses.0 += dl;
@@ -354,7 +373,7 @@ impl PairContext<'_> {
         let scalars = [p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
         assert!(bodies.iter().chain(&scalars).all(|&len| len == n));
         let npairs = data.touch.len();
-        assert!(data.state.len() == npairs * SLOTS && data.force.len() == npairs);
+        assert!(data.state.len() == npairs * SLOTS && data.force.len() == npairs && data.consts.len() == npairs);
         let (neighbours, images) = (&self.list.neighbours[..], &self.list.images[..]);
         let constant_torque = self.rolling == BatchRolling::ConstantTorque;
         // SAFETY (all unchecked reads below): neighbour indices are below n and images
@@ -368,7 +387,7 @@ impl PairContext<'_> {
             assert!(range.start >= data.base && range.end <= data.base + npairs && range.end <= neighbours.len());
             assert!(!PERIODIC || range.end <= images.len());
             let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
-            let (vi, wi, vpi, wpi, imi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_mass[i], p.inv_inertia[i]);
+            let (vi, wi, vpi, wpi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_inertia[i]);
             let law_row = &self.law_index[ki * self.ntypes..(ki + 1) * self.ntypes];
             for k in range {
                 let j = unsafe { *neighbours.get_unchecked(k) } as usize;
@@ -399,11 +418,13 @@ impl PairContext<'_> {
                     pending.batch.set_params(l, params);
                     pending.lane_law[l] = li;
                 }
+                let [r_eff, m_eff] = unsafe { *data.consts.get_unchecked(lk) };
                 let input = PairInput {
                     delta: d,
                     r_i: ri,
                     r_j: rj,
-                    inv_mass_sum: imi + at_f(p.inv_mass, j),
+                    r_eff,
+                    m_eff,
                     inv_inertia_sum: if constant_torque { iii + at_f(p.inv_inertia, j) } else { 0.0 },
                     dv: vi - at(p.vel, j),
                     w_i: wi,
@@ -499,7 +520,7 @@ impl PairContext<'_> {
         let zero_reach = self.reach == 0.0;
         for (i, range) in rows {
             let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
-            let (vi, wi, vpi, wpi, imi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_mass[i], p.inv_inertia[i]);
+            let (vi, wi, vpi, wpi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_inertia[i]);
             let law_row = &self.law_index[ki * self.ntypes..(ki + 1) * self.ntypes];
             for k in range {
                 let j = self.list.neighbours[k] as usize;
@@ -537,7 +558,8 @@ impl PairContext<'_> {
                         delta: d,
                         r_i: ri,
                         r_j: rj,
-                        inv_mass_sum: imi + at_f(p.inv_mass, j),
+                        r_eff: data.consts[lk][0],
+                        m_eff: data.consts[lk][1],
                         inv_inertia_sum: iii + at_f(p.inv_inertia, j),
                         dv: vi - at(p.vel, j),
                         w_i: wi,
@@ -563,7 +585,7 @@ impl PairContext<'_> {
                 }
                 let st = &mut data.state[lk * stride..lk * stride + law.state_len()];
                 let dist = d2.sqrt();
-                let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
+                let m_eff = data.consts[lk][1];
                 let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
                 let kin =
                     ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)

@@ -17,7 +17,7 @@ use crate::neighbour::{BLOCK, NeighbourSearch};
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
 use crate::output::{FrameSeries, write_atomic};
-use crate::pair_pass::{Bodies, PairContext, PairData, Schedule, Sink};
+use crate::pair_pass::{Bodies, PairContext, PairData, Schedule, Sink, pair_constants};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
 use crate::scene::Scene;
@@ -112,6 +112,8 @@ pub struct Simulation {
     state: Vec<f64>,
     touch: Vec<u8>,
     pair_force: Vec<Vec3>,
+    /// Effective radius and mass of every pair, set at list builds.
+    pair_consts: Vec<[f64; 2]>,
     schedule: Schedule,
     batch: Vec<Option<BatchParams>>,
     batch_rolling: BatchRolling,
@@ -256,6 +258,7 @@ impl Simulation {
             state: Vec::new(),
             touch: Vec::new(),
             pair_force: Vec::new(),
+            pair_consts: Vec::new(),
             schedule: Schedule::default(),
             batch,
             batch_rolling,
@@ -501,6 +504,7 @@ impl Simulation {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
         self.pair_force = vec![Vec3::zeros(); npairs];
+        self.pair_consts = pair_constants(&self.search.list, &self.particles.radius, &self.particles.inv_mass);
         self.schedule = Schedule::new(&self.search.list);
     }
 
@@ -524,6 +528,7 @@ impl Simulation {
             state,
             touch,
             pair_force,
+            pair_consts,
             domain,
             dt,
             vel_pred,
@@ -560,7 +565,7 @@ impl Simulation {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
         };
-        let pairs = PairData { base: 0, touch, state, force: pair_force };
+        let pairs = PairData { base: 0, touch, state, force: pair_force, consts: pair_consts };
         let sums = Sink { base: 0, force: &mut p.force, torque: &mut p.torque, coordination: &mut p.coordination };
         let (dl, fl) = ctx.run(&bodies, pairs, sums);
         if account {
@@ -1060,10 +1065,13 @@ impl Simulation {
         let pairs = self.search.list.len() as f64;
         let particle = self.particles.bytes_per_particle() as f64
             + 24.0 /* ref_pos */
+            + 48.0 /* predicted velocities */
             + 1.0 /* frozen */
             + 4.0 /* offsets */
             + self.schedule.bytes_per_particle();
-        let per_pair = 4.0 /* neighbour */ + 1.0 /* touch */ + 24.0 /* pair force */ + 8.0 * self.stride as f64;
+        let images = if self.search.list.images.is_empty() { 0.0 } else { 1.0 };
+        let per_pair =
+            4.0 /* neighbour */ + images + 1.0 /* touch */ + 24.0 /* pair force */ + 16.0 /* r_eff, m_eff */ + 8.0 * self.stride as f64;
         particle + per_pair * pairs / n
     }
 }

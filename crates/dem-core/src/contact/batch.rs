@@ -26,7 +26,8 @@
 //!     delta: Vec3::new(0.0, 0.0, 2.0 * r - 1e-6),
 //!     r_i: r,
 //!     r_j: r,
-//!     inv_mass_sum: 2.0 / m,
+//!     r_eff: r * r / (r + r),
+//!     m_eff: m / 2.0,
 //!     inv_inertia_sum: 2.0 / (0.4 * m * r * r),
 //!     dv: v,
 //!     w_i: w,
@@ -94,8 +95,11 @@ pub struct PairInput {
     pub r_i: f64,
     /// Radius of j [m].
     pub r_j: f64,
-    /// 1/m_i + 1/m_j [1/kg].
-    pub inv_mass_sum: f64,
+    /// Effective radius r_i r_j / (r_i + r_j) [m] (computed once per list build: a
+    /// division fewer per contact).
+    pub r_eff: f64,
+    /// Effective mass 1 / (1/m_i + 1/m_j) [kg] (likewise).
+    pub m_eff: f64,
     /// 1/I_i + 1/I_j [1/(kg m^2)].
     pub inv_inertia_sum: f64,
     /// v_i - v_j at the half step [m/s].
@@ -123,7 +127,8 @@ pub struct ContactBatch {
     delta: Lanes3,
     r_i: Lanes,
     r_j: Lanes,
-    inv_mass_sum: Lanes,
+    r_eff: Lanes,
+    m_eff: Lanes,
     inv_inertia_sum: Lanes,
     dv: Lanes3,
     w_i: Lanes3,
@@ -201,7 +206,8 @@ impl ContactBatch {
         }
         self.r_i[l] = p.r_i;
         self.r_j[l] = p.r_j;
-        self.inv_mass_sum[l] = p.inv_mass_sum;
+        self.r_eff[l] = p.r_eff;
+        self.m_eff[l] = p.m_eff;
         self.inv_inertia_sum[l] = p.inv_inertia_sum;
     }
 
@@ -291,8 +297,7 @@ impl ContactBatch {
             };
             let (v_n, vtx, vty, vtz) = rel(&self.dv, &self.w_i, &self.w_j);
             let (v_n_pred, vpx, vpy, vpz) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred);
-            let r_eff = r_i * r_j / (r_i + r_j);
-            let m_eff = 1.0 / self.inv_mass_sum[l];
+            let (r_eff, m_eff) = (self.r_eff[l], self.m_eff[l]);
 
             // normal/hertz.rs
             let active = overlap > 0.0;
