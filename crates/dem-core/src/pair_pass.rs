@@ -346,18 +346,72 @@ impl PairContext<'_> {
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        match (self.uniform_slots(), self.periodic) {
-            (Some(3), false) => self.rows_batched::<3, false>(p, rows, data, sink),
-            (Some(3), true) => self.rows_batched::<3, true>(p, rows, data, sink),
-            (Some(6), false) => self.rows_batched::<6, false>(p, rows, data, sink),
-            (Some(6), true) => self.rows_batched::<6, true>(p, rows, data, sink),
-            _ => self.rows_mixed(p, rows, data, sink),
+        let Some(slots) = self.uniform_slots() else { return self.rows_mixed(p, rows, data, sink) };
+        #[cfg(target_arch = "x86_64")]
+        {
+            use crate::contact::batch::{SimdLevel, simd_level};
+            match simd_level() {
+                // SAFETY: the CPU has the instruction set (checked at run time).
+                SimdLevel::Avx512 => return unsafe { self.rows_batched_avx512(slots, p, rows, data, sink) },
+                SimdLevel::Avx2 => return unsafe { self.rows_batched_avx2(slots, p, rows, data, sink) },
+                SimdLevel::Portable => {}
+            }
+        }
+        self.rows_batched_any(slots, p, rows, data, sink)
+    }
+
+    /// [`rows_batched`](Self::rows_batched) compiled for AVX-512 as a whole, kernel
+    /// included: the scalar fill and scatter around the kernel get 32 registers and
+    /// three-operand forms (4 % faster on the settled bed). IEEE arithmetic gives the
+    /// same bits on every instruction set (Rust never fuses `a * b + c`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn rows_batched_avx512(
+        &self,
+        slots: usize,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        self.rows_batched_any(slots, p, rows, data, sink)
+    }
+
+    /// The same for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rows_batched_avx2(
+        &self,
+        slots: usize,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        self.rows_batched_any(slots, p, rows, data, sink)
+    }
+
+    #[inline(always)]
+    fn rows_batched_any(
+        &self,
+        slots: usize,
+        p: &Bodies,
+        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        match (slots, self.periodic) {
+            (3, false) => self.rows_batched::<3, false>(p, rows, data, sink),
+            (3, true) => self.rows_batched::<3, true>(p, rows, data, sink),
+            (6, false) => self.rows_batched::<6, false>(p, rows, data, sink),
+            _ => self.rows_batched::<6, true>(p, rows, data, sink),
         }
     }
 
     /// [`rows`](Self::rows) when every law batches ([`uniform_slots`](Self::uniform_slots)
     /// is `SLOTS`): the same sums in the same order as [`rows_mixed`](Self::rows_mixed),
     /// with the per-pair law dispatch, length checks and index checks left out.
+    #[inline(always)]
     fn rows_batched<const SLOTS: usize, const PERIODIC: bool>(
         &self,
         p: &Bodies,

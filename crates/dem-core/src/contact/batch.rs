@@ -450,13 +450,23 @@ fn in_tangent_plane(x: f64, y: f64, z: f64, nx: f64, ny: f64, nz: f64) -> (f64, 
 }
 
 #[cfg(target_arch = "x86_64")]
+pub(crate) use simd::Level as SimdLevel;
+
+/// The instruction set the kernel runs on here (the pair loop around it is compiled
+/// for the same).
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn simd_level() -> SimdLevel {
+    simd::level()
+}
+
+#[cfg(target_arch = "x86_64")]
 mod simd {
     use super::{BatchRolling, ContactBatch};
     use std::sync::atomic::{AtomicU8, Ordering};
 
     /// The widest instruction set the kernel is compiled for that the CPU has.
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    pub(super) enum Level {
+    pub(crate) enum Level {
         Portable = 1,
         Avx2 = 2,
         Avx512 = 3,
@@ -466,7 +476,7 @@ mod simd {
 
     /// Detected once; `DEM_SIMD=portable|avx2` caps it (to compare builds).
     #[inline]
-    pub(super) fn level() -> Level {
+    pub(crate) fn level() -> Level {
         match LEVEL.load(Ordering::Relaxed) {
             1 => Level::Portable,
             2 => Level::Avx2,
