@@ -49,6 +49,7 @@ pub mod contact;
 pub mod domain;
 pub mod energy;
 pub mod error;
+mod integrate;
 pub mod material;
 pub mod math;
 pub mod neighbour;

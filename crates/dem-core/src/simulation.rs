@@ -11,6 +11,7 @@ use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
+use crate::integrate::{Drift, Kick};
 use crate::material::MaterialTable;
 use crate::math::{Vec3, vec3};
 use crate::neighbour::{BLOCK, NeighbourSearch};
@@ -616,30 +617,12 @@ impl Simulation {
             .zip(p.omega.par_chunks_mut(BLOCK))
             .enumerate()
             .map(|(b, (((fs, ts), vs), ws))| {
-                // Every slice cut to the block's length, so the loops need no index checks.
-                let n = fs.len();
-                let rows = b * BLOCK..b * BLOCK + n;
-                let (ts, vs, ws) = (&ts[..n], &mut vs[..n], &mut ws[..n]);
+                let rows = b * BLOCK..b * BLOCK + fs.len();
                 let (mass, inv_mass, inv_inertia) = (&mass[rows.clone()], &inv_mass[rows.clone()], &inv_inertia[rows.clone()]);
                 let (radius, pos) = (&radius[rows.clone()], &pos[rows]);
-                for (f, &m) in fs.iter_mut().zip(mass) {
-                    *f += g * m;
-                }
-                let half = kick?;
-                let mut first_bad = None;
-                for o in 0..n {
-                    // Locals, not the arrays, are read back (store forwarding, as above).
-                    let v = vs[o] + fs[o] * (inv_mass[o] * half);
-                    let w = ws[o] + ts[o] * (inv_inertia[o] * half);
-                    (vs[o], ws[o]) = (v, w);
-                    let x = &pos[o];
-                    let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
-                    let stable = finite && v.norm_squared() * dt * dt <= 0.0625 * radius[o] * radius[o] && domain.contains(x);
-                    if !stable && first_bad.is_none() {
-                        first_bad = Some(b * BLOCK + o);
-                    }
-                }
-                first_bad
+                Kick { force: fs, torque: ts, vel: vs, omega: ws, mass, inv_mass, inv_inertia, radius, pos }
+                    .run(g, kick, dt, domain)
+                    .map(|o| b * BLOCK + o)
             })
             .collect();
         bad.into_iter().flatten().next()
@@ -686,31 +669,22 @@ impl Simulation {
                 .zip(p.torque.par_chunks_mut(BLOCK))
                 .enumerate()
                 .map(|(b, ((((((xs, vs), ws), vps), wps), fs), ts))| {
-                    // Every slice cut to the block's length, so the loop needs no index checks.
-                    let n = xs.len();
-                    let rows = b * BLOCK..b * BLOCK + n;
-                    let (vs, ws, vps, wps, fs, ts) = (&mut vs[..n], &mut ws[..n], &mut vps[..n], &mut wps[..n], &mut fs[..n], &mut ts[..n]);
-                    let (im, ii) = (&im[rows.clone()], &ii[rows.clone()]);
-                    let reference = if complete { &reference[rows] } else { &[][..] };
-                    // New values are kept in locals, not read back from the arrays: a
-                    // 16-byte load across the two stores of a Vec3 stalls store forwarding.
-                    for o in 0..n {
-                        let dv = fs[o] * (im[o] * half);
-                        let dw = ts[o] * (ii[o] * half);
-                        let v = vs[o] + dv;
-                        let w = ws[o] + dw;
-                        vs[o] = v;
-                        xs[o] += v * dt;
-                        ws[o] = w;
-                        // Velocities predicted at the force time t + dt (second order), for
-                        // the velocity-dependent forces (dashpots, spring increments).
-                        vps[o] = v + dv;
-                        wps[o] = w + dw;
-                        // The forces are used up: zero them for this step's sums.
-                        fs[o] = Vec3::zeros();
-                        ts[o] = Vec3::zeros();
+                    let rows = b * BLOCK..b * BLOCK + xs.len();
+                    let reference = if complete { &reference[rows.clone()] } else { &[][..] };
+                    let (inv_mass, inv_inertia) = (&im[rows.clone()], &ii[rows]);
+                    Drift {
+                        pos: xs,
+                        vel: vs,
+                        omega: ws,
+                        vel_pred: vps,
+                        omega_pred: wps,
+                        force: fs,
+                        torque: ts,
+                        inv_mass,
+                        inv_inertia,
+                        reference,
                     }
-                    !complete || xs.iter().zip(reference).any(|(x, r)| (x - r).norm_squared() > limit)
+                    .run(half, dt, limit)
                 })
                 .collect();
             far.into_iter().any(|x| x)
