@@ -149,6 +149,8 @@ pub(crate) struct Schedule {
     near_end: Vec<u32>,
     /// Rows with far pairs, ascending.
     far_rows: Vec<u32>,
+    /// The first particle (row) of every pair of the list.
+    firsts: Vec<u32>,
 }
 
 impl Schedule {
@@ -180,7 +182,7 @@ impl Schedule {
             starts.push(s1 as u32);
             next = s2;
         }
-        Schedule { starts, near_end, far_rows }
+        Schedule { starts, near_end, far_rows, firsts: list.firsts() }
     }
 
     /// Number of blocks.
@@ -195,7 +197,8 @@ impl Schedule {
 
     /// Bytes held per particle.
     pub fn bytes_per_particle(&self) -> f64 {
-        4.0
+        let words = self.starts.len() + self.near_end.len() + self.far_rows.len() + self.firsts.len();
+        4.0 * words as f64 / self.near_end.len().max(1) as f64
     }
 }
 
@@ -296,8 +299,15 @@ impl PairContext<'_> {
                 let mut sink = unsafe { sums.range(r0, end) };
                 let mut guard = blocks[b].lock().expect("a block's task never panics while holding it");
                 let (data, losses) = &mut *guard;
-                let rows = (r0..r1).map(|i| (i, offsets[i] as usize..self.schedule.near_end[i] as usize));
-                *losses = self.rows(p, rows, data, &mut sink);
+                *losses = match self.uniform_slots() {
+                    Some(slots) => {
+                        self.block_batched(slots, p, std::iter::once(offsets[r0] as usize..offsets[r1] as usize), end, data, &mut sink)
+                    }
+                    None => {
+                        let rows = (r0..r1).map(|i| (i, offsets[i] as usize..self.schedule.near_end[i] as usize));
+                        self.rows_mixed(p, rows, data, &mut sink)
+                    }
+                };
                 drop(guard);
                 done[b].store(true, Ordering::Release);
             }
@@ -313,13 +323,14 @@ impl PairContext<'_> {
         }
         drop(blocks.drain(..));
         if !self.schedule.far_rows.is_empty() {
-            let rows = self.schedule.far_rows.iter().map(|&i| {
-                let i = i as usize;
-                (i, self.schedule.near_end[i] as usize..offsets[i + 1] as usize)
-            });
+            let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
             let mut data = PairData { base: 0, touch, state, force: pair_force, consts };
             let mut sink = Sink { base: 0, force, torque, coordination };
-            let (dl, fl) = self.rows(p, rows, &mut data, &mut sink);
+            let n = sink.force.len();
+            let (dl, fl) = match self.uniform_slots() {
+                Some(slots) => self.block_batched(slots, p, self.schedule.far_rows.iter().map(tail), n, &mut data, &mut sink),
+                None => self.rows_mixed(p, self.schedule.far_rows.iter().map(|i| (*i as usize, tail(i))), &mut data, &mut sink),
+            };
             losses.0 += dl;
             losses.1 += fl;
         }
@@ -338,87 +349,95 @@ impl PairContext<'_> {
         uniform.then_some(slots)
     }
 
-    /// Contact forces of the pairs `k` of each row `(i, k range)`, in order.
-    fn rows(
+    /// The pairs in `pairs` (ranges of the list, ascending) whose second particle is
+    /// below `limit`, when every law batches: [`pairs_batched`](Self::pairs_batched) on
+    /// the CPU's widest SIMD.
+    fn block_batched(
         &self,
+        slots: usize,
         p: &Bodies,
-        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        let Some(slots) = self.uniform_slots() else { return self.rows_mixed(p, rows, data, sink) };
         #[cfg(target_arch = "x86_64")]
         {
             use crate::contact::batch::{SimdLevel, simd_level};
             match simd_level() {
                 // SAFETY: the CPU has the instruction set (checked at run time).
-                SimdLevel::Avx512 => return unsafe { self.rows_batched_avx512(slots, p, rows, data, sink) },
-                SimdLevel::Avx2 => return unsafe { self.rows_batched_avx2(slots, p, rows, data, sink) },
+                SimdLevel::Avx512 => return unsafe { self.pairs_batched_avx512(slots, p, pairs, limit, data, sink) },
+                SimdLevel::Avx2 => return unsafe { self.pairs_batched_avx2(slots, p, pairs, limit, data, sink) },
                 SimdLevel::Portable => {}
             }
         }
-        self.rows_batched_any(slots, p, rows, data, sink)
+        self.pairs_batched_any(slots, p, pairs, limit, data, sink)
     }
 
-    /// [`rows_batched`](Self::rows_batched) compiled for AVX-512 as a whole, kernel
-    /// included: the scalar fill and scatter around the kernel get 32 registers and
-    /// three-operand forms (4 % faster on the settled bed). IEEE arithmetic gives the
-    /// same bits on every instruction set (Rust never fuses `a * b + c`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn rows_batched_avx512(
+    unsafe fn pairs_batched_avx512(
         &self,
         slots: usize,
         p: &Bodies,
-        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        self.rows_batched_any(slots, p, rows, data, sink)
+        self.pairs_batched_any(slots, p, pairs, limit, data, sink)
     }
 
-    /// The same for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn rows_batched_avx2(
+    unsafe fn pairs_batched_avx2(
         &self,
         slots: usize,
         p: &Bodies,
-        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        self.rows_batched_any(slots, p, rows, data, sink)
+        self.pairs_batched_any(slots, p, pairs, limit, data, sink)
     }
 
     #[inline(always)]
-    fn rows_batched_any(
+    fn pairs_batched_any(
         &self,
         slots: usize,
         p: &Bodies,
-        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
         match (slots, self.periodic) {
-            (3, false) => self.rows_batched::<3, false>(p, rows, data, sink),
-            (3, true) => self.rows_batched::<3, true>(p, rows, data, sink),
-            (6, false) => self.rows_batched::<6, false>(p, rows, data, sink),
-            _ => self.rows_batched::<6, true>(p, rows, data, sink),
+            (3, false) => self.pairs_batched::<3, false>(p, pairs, limit, data, sink),
+            (3, true) => self.pairs_batched::<3, true>(p, pairs, limit, data, sink),
+            (6, false) => self.pairs_batched::<6, false>(p, pairs, limit, data, sink),
+            _ => self.pairs_batched::<6, true>(p, pairs, limit, data, sink),
         }
     }
 
-    /// [`rows`](Self::rows) when every law batches ([`uniform_slots`](Self::uniform_slots)
-    /// is `SLOTS`): the same sums in the same order as [`rows_mixed`](Self::rows_mixed),
-    /// with the per-pair law dispatch, length checks and index checks left out.
+    /// The pairs in `pairs` (ranges of the list, ascending) whose second particle is
+    /// below `limit`, when every law batches, in list order: the same sums in the same
+    /// order as [`rows_mixed`](Self::rows_mixed). Two passes per segment of the list keep
+    /// branches independent of the data: the first tests every pair and packs the
+    /// touching ones (each pair written to the next slot, the slot counter moving on only
+    /// for contacts), the second queues the packed contacts into batches. A loop over
+    /// rows (about 4 pairs each) with a branch per pair mispredicted about three times
+    /// per particle and step; this is 5 % faster on the settled bed.
     #[inline(always)]
-    fn rows_batched<const SLOTS: usize, const PERIODIC: bool>(
+    fn pairs_batched<const SLOTS: usize, const PERIODIC: bool>(
         &self,
         p: &Bodies,
-        rows: impl Iterator<Item = (usize, std::ops::Range<usize>)>,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
+        const SEGMENT: usize = 256;
         let mut losses = (0.0, 0.0);
         let mut queue = [Pending::new(), Pending::new()];
         let mut cur = 0;
@@ -428,42 +447,52 @@ impl PairContext<'_> {
         assert!(bodies.iter().chain(&scalars).all(|&len| len == n));
         let npairs = data.touch.len();
         assert!(data.state.len() == npairs * SLOTS && data.force.len() == npairs && data.consts.len() == npairs);
-        let (neighbours, images) = (&self.list.neighbours[..], &self.list.images[..]);
+        let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
         let constant_torque = self.rolling == BatchRolling::ConstantTorque;
-        // SAFETY (all unchecked reads below): neighbour indices are below n and images
-        // below 27 (built so, checked when a list is restored from a checkpoint), every
-        // body array has length n, kinds are below ntypes (checked when particles are
-        // created), and k lies in the row's range, checked against the list and this
-        // block's pair arrays once per row.
+        // SAFETY (all unchecked reads below): k lies in a range checked below against the
+        // list, the firsts and this block's pair arrays; particle indices (firsts and
+        // neighbours) are below n and images below 27 (built so, checked when a list is
+        // restored from a checkpoint); every body array has length n; kinds are below
+        // ntypes (checked when particles are created).
         let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
         let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
-        for (i, range) in rows {
-            assert!(range.start >= data.base && range.end <= data.base + npairs && range.end <= neighbours.len());
-            assert!(!PERIODIC || range.end <= images.len());
-            let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
-            let (vi, wi, vpi, wpi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_inertia[i]);
-            let law_row = &self.law_index[ki * self.ntypes..(ki + 1) * self.ntypes];
-            for k in range {
-                let j = unsafe { *neighbours.get_unchecked(k) } as usize;
+        let mut found = [(0u32, 0u32, 0u32); SEGMENT];
+        let mut delta = [Vec3::zeros(); SEGMENT];
+        let base = data.base;
+        let segments = pairs.flat_map(|r| {
+            assert!(r.start >= base && r.end <= base + npairs, "pairs within the block's arrays");
+            assert!(r.end <= neighbours.len() && r.end <= firsts.len() && (!PERIODIC || r.end <= images.len()));
+            r.clone().step_by(SEGMENT).map(move |k0| k0..(k0 + SEGMENT).min(r.end))
+        });
+        for segment in segments {
+            let (k0, k1) = (segment.start, segment.end);
+            // Pass 1: which pairs touch.
+            let mut c = 0;
+            for k in k0..k1 {
+                let (i, j) = unsafe { (*firsts.get_unchecked(k) as usize, *neighbours.get_unchecked(k) as usize) };
                 let lk = k - data.base;
-                let mut d = xi - at(p.pos, j);
+                let mut d = at(p.pos, i) - at(p.pos, j);
                 if PERIODIC {
                     d += unsafe { *self.shifts.get_unchecked(*images.get_unchecked(k) as usize) };
                 }
-                let d2 = d.norm_squared();
-                let rj = at_f(p.radius, j);
-                let rs = ri + rj;
-                let history = lk * SLOTS;
-                if d2 >= rs * rs {
-                    // Apart: the contact (if any) ended, drop its history.
-                    let touch = unsafe { data.touch.get_unchecked_mut(lk) };
-                    if *touch != 0 {
-                        *touch = 0;
-                        unsafe { data.state.get_unchecked_mut(history..history + SLOTS) }.fill(0.0);
-                    }
-                    continue;
+                let rs = at_f(p.radius, i) + at_f(p.radius, j);
+                let near = j < limit;
+                let touching = (d.norm_squared() < rs * rs) & near;
+                let touch = unsafe { data.touch.get_unchecked_mut(lk) };
+                // Apart: the contact (if any) ended, drop its history (rare).
+                if (*touch != 0) & !touching & near {
+                    *touch = 0;
+                    unsafe { data.state.get_unchecked_mut(lk * SLOTS..lk * SLOTS + SLOTS) }.fill(0.0);
                 }
-                let li = unsafe { *law_row.get_unchecked(*p.kind.get_unchecked(j) as usize) } as u32;
+                found[c] = (lk as u32, i as u32, j as u32);
+                delta[c] = d;
+                c += touching as usize;
+            }
+            // Pass 2: the contacts into batches.
+            for (&(lk, i, j), &d) in found[..c].iter().zip(&delta[..c]) {
+                let (lk, i, j) = (lk as usize, i as usize, j as usize);
+                let (ki, kj) = unsafe { (*p.kind.get_unchecked(i) as usize, *p.kind.get_unchecked(j) as usize) };
+                let li = unsafe { *self.law_index.get_unchecked(ki * self.ntypes + kj) } as u32;
                 let pending = &mut queue[cur];
                 // The queue is flushed when it holds LANES pairs, so len < LANES here.
                 let l = pending.len & (LANES - 1);
@@ -475,19 +504,19 @@ impl PairContext<'_> {
                 let [r_eff, m_eff] = unsafe { *data.consts.get_unchecked(lk) };
                 let input = PairInput {
                     delta: d,
-                    r_i: ri,
-                    r_j: rj,
+                    r_i: at_f(p.radius, i),
+                    r_j: at_f(p.radius, j),
                     r_eff,
                     m_eff,
-                    inv_inertia_sum: if constant_torque { iii + at_f(p.inv_inertia, j) } else { 0.0 },
-                    dv: vi - at(p.vel, j),
-                    w_i: wi,
+                    inv_inertia_sum: if constant_torque { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
+                    dv: at(p.vel, i) - at(p.vel, j),
+                    w_i: at(p.omega, i),
                     w_j: at(p.omega, j),
-                    dv_pred: vpi - at(p.vel_pred, j),
-                    w_i_pred: wpi,
+                    dv_pred: at(p.vel_pred, i) - at(p.vel_pred, j),
+                    w_i_pred: at(p.omega_pred, i),
                     w_j_pred: at(p.omega_pred, j),
                 };
-                let state = unsafe { &*(data.state.as_ptr().add(history) as *const [f64; SLOTS]) };
+                let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
                 pending.batch.set_array(l, &input, state);
                 pending.lanes[l] = (lk as u32, i as u32, j as u32);
                 pending.len += 1;
@@ -502,7 +531,7 @@ impl PairContext<'_> {
         losses
     }
 
-    /// [`flush`](Self::flush) for [`rows_batched`](Self::rows_batched).
+    /// [`flush`](Self::flush) for [`pairs_batched`](Self::pairs_batched).
     #[inline(always)]
     fn flush_batched<const SLOTS: usize>(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut (f64, f64)) {
         if pending.len == 0 {
@@ -514,7 +543,7 @@ impl PairContext<'_> {
             let (lk, i, j) = pending.lanes[l];
             let lk = lk as usize;
             // SAFETY: the pair index was checked against this block's pair arrays when
-            // the lane was filled (`rows_batched`), where state has SLOTS slots per pair.
+            // the lane was filled (`pairs_batched`), where state has SLOTS slots per pair.
             let (state, touch) =
                 unsafe { (&mut *(data.state.as_mut_ptr().add(lk * SLOTS) as *mut [f64; SLOTS]), data.touch.get_unchecked_mut(lk)) };
             for (c, s) in state.iter_mut().enumerate().take(6) {

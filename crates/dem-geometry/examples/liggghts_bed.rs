@@ -13,6 +13,7 @@ fn main() {
     for threads in [1, 2] {
         let mut sim = dem_geometry::bench::liggghts_bed_settled(&cache, threads);
         sim.run_steps(200).expect("warm-up");
+        sim.reset_timings();
         // Timed in chunks of 100 steps: the fastest chunk is the figure least disturbed
         // by other jobs on the machine; the median is printed beside it.
         let mut chunks = Vec::new();
@@ -34,5 +35,6 @@ fn main() {
             median / n * 1e9,
             if threads == 1 { "3.95 million (one core)" } else { "8.04 million (two ranks)" }
         );
+        println!("  time: {}", sim.timings());
     }
 }
