@@ -413,7 +413,7 @@ fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6]
         let load = law.evaluate(&kin, &mut st);
         prop_assert_eq!(batch.active[l], load.active, "lane {}: active", l);
         for (c, s) in st.iter().enumerate() {
-            prop_assert_eq!(batch.state[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
+            prop_assert_eq!(batch.state_out[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
         }
         if !load.active {
             continue;

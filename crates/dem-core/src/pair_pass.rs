@@ -458,6 +458,7 @@ impl PairContext<'_> {
         let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
         let mut found = [(0u32, 0u32, 0u32); SEGMENT];
         let mut delta = [Vec3::zeros(); SEGMENT];
+        let mut ended = [0u32; SEGMENT];
         let base = data.base;
         let segments = pairs.flat_map(|r| {
             assert!(r.start >= base && r.end <= base + npairs, "pairs within the block's arrays");
@@ -467,7 +468,7 @@ impl PairContext<'_> {
         for segment in segments {
             let (k0, k1) = (segment.start, segment.end);
             // Pass 1: which pairs touch.
-            let mut c = 0;
+            let (mut c, mut e) = (0, 0);
             for k in k0..k1 {
                 let (i, j) = unsafe { (*firsts.get_unchecked(k) as usize, *neighbours.get_unchecked(k) as usize) };
                 let lk = k - data.base;
@@ -478,15 +479,20 @@ impl PairContext<'_> {
                 let rs = at_f(p.radius, i) + at_f(p.radius, j);
                 let near = j < limit;
                 let touching = (d.norm_squared() < rs * rs) & near;
-                let touch = unsafe { data.touch.get_unchecked_mut(lk) };
-                // Apart: the contact (if any) ended, drop its history (rare).
-                if (*touch != 0) & !touching & near {
-                    *touch = 0;
-                    unsafe { data.state.get_unchecked_mut(lk * SLOTS..lk * SLOTS + SLOTS) }.fill(0.0);
-                }
+                let touch = unsafe { *data.touch.get_unchecked(lk) };
                 found[c] = (lk as u32, i as u32, j as u32);
                 delta[c] = d;
-                c += touching as usize;
+                c += usize::from(touching);
+                // Contacts that ended are packed too (a test here became a branch on the
+                // distance, mispredicted as often as the contact test).
+                ended[e] = lk as u32;
+                e += usize::from(touch & u8::from(!touching) & u8::from(near));
+            }
+            // Apart: the contacts that ended drop their history (rare).
+            for &lk in &ended[..e] {
+                let lk = lk as usize;
+                data.touch[lk] = 0;
+                data.state[lk * SLOTS..lk * SLOTS + SLOTS].fill(0.0);
             }
             // Pass 2: the contacts into batches.
             for (&(lk, i, j), &d) in found[..c].iter().zip(&delta[..c]) {
@@ -547,7 +553,7 @@ impl PairContext<'_> {
             let (state, touch) =
                 unsafe { (&mut *(data.state.as_mut_ptr().add(lk * SLOTS) as *mut [f64; SLOTS]), data.touch.get_unchecked_mut(lk)) };
             for (c, s) in state.iter_mut().enumerate().take(6) {
-                *s = b.state[c][l];
+                *s = b.state_out[c][l];
             }
             if !b.active[l] {
                 *touch = 0;
@@ -705,7 +711,7 @@ impl PairContext<'_> {
             let lk = lk as usize;
             let st = &mut data.state[lk * self.stride..lk * self.stride + slots];
             for (c, s) in st.iter_mut().enumerate() {
-                *s = b.state[c][l];
+                *s = b.state_out[c][l];
             }
             if !b.active[l] {
                 data.touch[lk] = 0;

@@ -47,7 +47,7 @@
 //! let load = law.evaluate(&kin, &mut state);
 //! assert!(batch.active[0] && load.active);
 //! assert_eq!(batch.tangential(0), load.tangential);
-//! assert_eq!(batch.state[3][0], state[3]);
+//! assert_eq!(batch.state_out[3][0], state[3]);
 //! ```
 
 use crate::math::Vec3;
@@ -143,8 +143,11 @@ pub struct ContactBatch {
     friction: Lanes,
     tangential_prefactor: Lanes,
     rolling_friction: Lanes,
-    /// Contact history: tangential spring (0..3) and, for `epsd2`, rolling spring (3..6).
+    /// Contact history before the step: tangential spring (0..3) and, for `epsd2`,
+    /// rolling spring (3..6).
     pub state: [Lanes; 6],
+    /// The history after the step (same slots; the input is left as it was).
+    pub state_out: [Lanes; 6],
     /// Whether the lane is in contact (Hertz overlap > 0). Inactive lanes have their
     /// history zeroed and no force.
     pub active: [bool; LANES],
@@ -258,13 +261,11 @@ impl ContactBatch {
     /// Sliding is rare where the kernel matters (packed beds: 0.15 % of the contacts of
     /// the settled bed, 1 % of its batches), so a first pass leaves the Coulomb branch
     /// (a square root and two divisions) out and says whether any lane slides; only then
-    /// is the batch evaluated again, in full, from its saved history. Lanes that do not
-    /// slide get the same bits either way.
+    /// is the batch evaluated again, in full (the input history is never overwritten).
+    /// Lanes that do not slide get the same bits either way.
     #[inline(always)]
     fn run<const ROLL: u8>(&mut self, dt: f64) {
-        let history = self.state;
         if self.lanes::<ROLL, false>(dt) {
-            self.state = history;
             self.lanes::<ROLL, true>(dt);
         }
     }
@@ -405,13 +406,13 @@ impl ContactBatch {
             // law.rs (history reset) and the pair loop (force and torques on i and j).
             let keep = |x: f64| if active { x } else { 0.0 };
             self.active[l] = active;
-            self.state[0][l] = keep(sx);
-            self.state[1][l] = keep(sy);
-            self.state[2][l] = keep(sz);
+            self.state_out[0][l] = keep(sx);
+            self.state_out[1][l] = keep(sy);
+            self.state_out[2][l] = keep(sz);
             if ROLL == 2 {
-                self.state[3][l] = keep(state_r.0);
-                self.state[4][l] = keep(state_r.1);
-                self.state[5][l] = keep(state_r.2);
+                self.state_out[3][l] = keep(state_r.0);
+                self.state_out[4][l] = keep(state_r.1);
+                self.state_out[5][l] = keep(state_r.2);
             }
             self.tangential[0][l] = fx;
             self.tangential[1][l] = fy;
