@@ -24,6 +24,7 @@ fn main() {
         tiled.run.dt = Some(2e-6);
         let mut s = Simulation::from_scene(&tiled, &registry).unwrap();
         s.run_steps(5).unwrap();
+        s.reset_timings();
         let t = Instant::now();
         s.run_steps(timed).unwrap();
         let secs = t.elapsed().as_secs_f64();
@@ -34,5 +35,7 @@ fn main() {
             secs / (timed * n as u64) as f64 * 1e9,
             s.bytes_per_particle()
         );
+        let tm = s.timings();
+        println!("  time: {tm} ({:.0} ns per particle-step without rebuilds)", 1e9 * tm.per_particle_step(tm.total() - tm.neighbour, n));
     }
 }

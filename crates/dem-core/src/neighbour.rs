@@ -29,6 +29,12 @@ pub struct CellGrid {
     inv_cell: [f64; 3],
     dims: [usize; 3],
     periodic: [bool; 3],
+    /// The axes from slowest to fastest in the cell order: the axis with the most cells
+    /// is the slowest, so that the cells of one step along it (the farthest a neighbour
+    /// lies in the order) are as few as possible. On the bed tiled to a million
+    /// particles (189 x 196 x 28 cells) that is 5,300 cells instead of 37,000: the
+    /// particles a pair reaches stay in the caches.
+    axes: [usize; 3],
     /// `start[c]..start[c + 1]` are the (sorted) particles of cell c.
     start: Vec<u32>,
 }
@@ -47,7 +53,8 @@ impl CellGrid {
 
     #[inline]
     fn flat(&self, c: [usize; 3]) -> usize {
-        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+        let [slow, mid, fast] = self.axes;
+        (c[slow] * self.dims[mid] + c[mid]) * self.dims[fast] + c[fast]
     }
 
     /// Grid dimensions.
@@ -180,7 +187,10 @@ impl NeighbourSearch {
             h *= 1.5;
         }
         let inv_cell = [0, 1, 2].map(|a| dims[a] as f64 / domain.length(a));
-        let mut grid = CellGrid { lo: domain.lo, inv_cell, dims, periodic: domain.periodic, start: Vec::new() };
+        // Most cells first; ties keep z, y, x (the order of a tall box).
+        let mut axes = [2, 1, 0];
+        axes.sort_by_key(|&a| std::cmp::Reverse(dims[a]));
+        let mut grid = CellGrid { lo: domain.lo, inv_cell, dims, periodic: domain.periodic, axes, start: Vec::new() };
         let ncell = dims.iter().product::<usize>();
         let cell: Vec<u32> = pos.par_iter().map(|x| grid.flat(grid.cell_of(x)) as u32).collect();
         let mut start = vec![0u32; ncell + 1];
