@@ -76,6 +76,11 @@ fn elastic_gas_conserves_mechanical_energy() {
     let (_, dev_mech, contacts) = run_gas(&mut sim);
     assert!(contacts > 10, "the gas collides ({contacts} contacts at the samples)");
     assert!(sim.neighbour_search().builds > builds0 + 5, "particles crossed the periodic faces and the list was rebuilt");
+    // The time breakdown counted every step, and the rebuilds under `neighbour`.
+    let t = sim.timings();
+    assert_eq!(t.steps, 10_000);
+    assert!(t.pairs > 0.0 && t.neighbour > 0.0 && t.kick_drift > 0.0 && t.kick_check > 0.0, "{t}");
+    assert!(t.total() >= t.pairs + t.neighbour);
     assert!(dev_mech < 1e-4, "kinetic + contact elastic conserved within 1e-4 (reference 7.4), got {dev_mech:e}");
     assert_eq!(sim.energy().dissipated_damping, 0.0, "e = 1: no damping loss");
 }

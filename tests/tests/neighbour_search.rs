@@ -8,9 +8,9 @@ use dem_core::neighbour::NeighbourSearch;
 use dem_core::rng::SplitMix64;
 use std::collections::BTreeSet;
 
-fn cloud(n: usize, l: f64, r_min: f64, r_max: f64, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
+fn cloud(n: usize, l: [f64; 3], r_min: f64, r_max: f64, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
     let mut rng = SplitMix64::new(seed);
-    let pos = (0..n).map(|_| Vec3::new(rng.range(0.0, l), rng.range(0.0, l), rng.range(0.0, l))).collect();
+    let pos = (0..n).map(|_| Vec3::new(rng.range(0.0, l[0]), rng.range(0.0, l[1]), rng.range(0.0, l[2]))).collect();
     let radius = (0..n).map(|_| rng.range(r_min, r_max)).collect();
     (pos, radius)
 }
@@ -31,8 +31,12 @@ fn brute_force(domain: &Domain, pos: &[Vec3], radius: &[f64], extra: f64) -> BTr
 }
 
 fn check(periodic: [bool; 3], reach: f64, seed: u64) {
-    let l = 0.05;
-    let domain = Domain { lo: [0.0; 3], hi: [l; 3], periodic };
+    check_box(periodic, reach, seed, [0.05; 3]);
+}
+
+/// As `check`, in a box of sides `l`.
+fn check_box(periodic: [bool; 3], reach: f64, seed: u64, l: [f64; 3]) {
+    let domain = Domain { lo: [0.0; 3], hi: l, periodic };
     // Radii 1 mm to 3 mm (1:3), 600 particles: the cell size follows the largest.
     let (pos, radius) = cloud(600, l, 1e-3, 3e-3, seed);
     let skin = 4e-4;
@@ -80,6 +84,16 @@ fn polydisperse_pairs_match_brute_force() {
 }
 
 #[test]
+fn boxes_of_every_shape_match_brute_force() {
+    // The cell order puts the axis with the most cells slowest: long boxes along each
+    // axis, and one with all three lengths different, in every order.
+    for (k, l) in [[0.12, 0.03, 0.03], [0.03, 0.12, 0.03], [0.04, 0.05, 0.1], [0.1, 0.04, 0.06]].into_iter().enumerate() {
+        check_box([true, true, false], 0.0, 10 + k as u64, l);
+        check_box([false; 3], 0.0, 20 + k as u64, l);
+    }
+}
+
+#[test]
 fn reach_widens_the_search() {
     // An effect acting 0.5 mm beyond touching (JKR-like): those pairs are listed too.
     check([true, false, true], 5e-4, 4);
@@ -88,7 +102,7 @@ fn reach_widens_the_search() {
 #[test]
 fn rebuild_only_after_half_the_skin() {
     let domain = Domain { lo: [0.0; 3], hi: [0.05; 3], periodic: [false; 3] };
-    let (pos, radius) = cloud(100, 0.05, 1e-3, 2e-3, 5);
+    let (pos, radius) = cloud(100, [0.05; 3], 1e-3, 2e-3, 5);
     let mut search = NeighbourSearch::new(4e-4, 0.0);
     let (grid, order) = search.plan(&domain, &pos, 2e-3).unwrap();
     let sorted: Vec<Vec3> = order.iter().map(|&o| pos[o as usize]).collect();
