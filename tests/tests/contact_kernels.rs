@@ -377,6 +377,8 @@ proptest! {
             let lb = slow.evaluate(&kin, &mut sb);
             prop_assert!(same_load(&la, &lb), "step {}: fast {:?} != dynamic {:?}", k, la, lb);
             prop_assert!(sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()), "step {}: history differs", k);
+            let (ea, eb) = (fast.stored_energy(&kin, &sa, &la), slow.stored_energy(&kin, &sb, &lb));
+            prop_assert_eq!(ea.to_bits(), eb.to_bits(), "step {}: stored energy {} != {}", k, ea, eb);
         }
     }
 }

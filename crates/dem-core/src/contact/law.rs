@@ -267,9 +267,24 @@ impl ContactLaw {
     }
 
     /// Elastic energy held in the contact, given the load `evaluate` returned [J].
+    /// Walls book it for every wall contact each step, so the core law sums it with
+    /// static dispatch too (the same terms in the same order as the effect list).
     pub fn stored_energy(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
         if !load.active {
             return 0.0;
+        }
+        if let Some(f) = &self.fast {
+            let rolling = match &f.rolling {
+                FastRolling::None => None,
+                FastRolling::ConstantTorque(r) => Some(r.stored_energy(k, &[], load)),
+                FastRolling::Epsd2(r) => Some(r.stored_energy(k, &state[3..6], load)),
+            };
+            let core = [
+                f.hertz.stored_energy(k, &[], load),
+                f.damping.stored_energy(k, &[], load),
+                f.tangential.stored_energy(k, &state[..3], load),
+            ];
+            return core.into_iter().chain(rolling).sum();
         }
         self.slots.iter().map(|s| s.effect.stored_energy(k, &state[s.offset..s.offset + s.len], load)).sum()
     }
