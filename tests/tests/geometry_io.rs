@@ -144,6 +144,67 @@ fn pour(threads: usize) -> Simulation {
     sim
 }
 
+/// 60 soft beads poured into a box of five planes; with `still_motion` the floor has a
+/// zero-velocity linear motion, which turns the walls' near-particle list off.
+fn plane_box(still_motion: bool) -> Simulation {
+    let mut b = SceneBuilder::new()
+        .material(&SOFT)
+        .material(&Q235)
+        .interaction(&SOFT, &Q235, 0.5, 0.5, 0.001)
+        .interaction(&SOFT, &SOFT, 0.5, 0.5, 0.001);
+    b = b.dt(5e-6).gravity([0.0, 0.0, -G]).threads(1).law(dem_core::LawSpec::with_rolling("epsd2"));
+    b.scene.particles.push(dem_core::scene::ParticleSource::Random {
+        kind: "bead".into(),
+        count: 60,
+        radius: dem_core::scene::RadiusSpec::Range([0.002, 0.003]),
+        lo: [-0.025, -0.025, 0.0],
+        hi: [0.025, 0.025, 0.04],
+        seed: 5,
+        velocity: [0.4, -0.3, -0.5],
+    });
+    let mut sim = simulation(&b.build());
+    let floor_motion = if still_motion { "motion = { linear = { velocity = [0.0, 0.0, 0.0] } }" } else { "" };
+    let mut text = format!(
+        "[[wall]]\nname = \"floor\"\nmaterial = \"q235\"\nshape = {{ plane = {{ point = [0.0, 0.0, -0.005], normal = [0.0, 0.0, 1.0] }} }}\n{floor_motion}\n"
+    );
+    for (k, (p, n)) in [([-0.03, 0.0], [1.0, 0.0]), ([0.03, 0.0], [-1.0, 0.0]), ([0.0, -0.03], [0.0, 1.0]), ([0.0, 0.03], [0.0, -1.0])]
+        .into_iter()
+        .enumerate()
+    {
+        text += &format!(
+            "[[wall]]\nname = \"side{k}\"\nmaterial = \"q235\"\nshape = {{ plane = {{ point = [{:?}, {:?}, 0.0], normal = [{:?}, {:?}, 0.0] }} }}\n",
+            p[0], p[1], n[0], n[1]
+        );
+    }
+    let walls = Walls::from_toml(&text, &sim, &EffectRegistry::with_core(), std::path::Path::new(".")).unwrap();
+    sim.add_provider(Box::new(walls)).unwrap();
+    sim
+}
+
+#[test]
+fn near_particle_list_of_fixed_planes_changes_nothing() {
+    // Fixed planes test only the particles that were within reach at the last list
+    // build; a floor with a zero-velocity motion makes every particle take the plane
+    // test every step. Both give the same bits, through list rebuilds and wall contacts.
+    let (mut a, mut b) = (plane_box(false), plane_box(true));
+    let builds = a.neighbour_search().builds;
+    a.run_steps(4000).unwrap();
+    b.run_steps(4000).unwrap();
+    assert!(a.neighbour_search().builds > builds + 3, "the list was rebuilt during the pour");
+    assert!(a.energy().provider_dissipated > 0.0, "the beads hit the planes");
+    assert_eq!(state(&a), state(&b));
+    assert_eq!(a.energy().provider_dissipated.to_bits(), b.energy().provider_dissipated.to_bits());
+    // Resumed from a checkpoint, the planes mark their near particles from the restored
+    // list's reference positions; the run continues with the same bits.
+    let dir = tmp("near");
+    a.save_checkpoint(&dir.join("c.json")).unwrap();
+    let mut c = plane_box(false);
+    c.restore_checkpoint(&dir.join("c.json")).unwrap();
+    a.run_steps(2000).unwrap();
+    c.run_steps(2000).unwrap();
+    assert_eq!(state(&a), state(&c));
+}
+
 fn state(sim: &Simulation) -> Vec<u64> {
     let p = sim.particles();
     let mut v: Vec<(u64, [u64; 6])> = (0..p.len())

@@ -39,6 +39,11 @@ pub trait ForceProvider: Send + Sync {
     /// Providers that store particle indices remap them here.
     fn on_reorder(&mut self, _order: &[u32], _particles: &Particles) {}
 
+    /// A pair list was just built: until the next call no particle moves farther than
+    /// `max_move` (half the skin) from where it is now, so a provider may keep a list of
+    /// the particles that can reach it, as the core keeps its pair list.
+    fn on_list_build(&mut self, _particles: &Particles, _max_move: f64) {}
+
     /// A stable time-step limit this provider imposes, with the reason.
     fn stable_time_step(&self, _particles: &Particles) -> Option<(f64, String)> {
         None

@@ -477,6 +477,9 @@ impl Simulation {
         }
         self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
         self.search.build(&grid, &self.domain, &self.particles.pos, &self.particles.radius, &self.frozen);
+        for p in self.providers.iter_mut() {
+            p.on_list_build(&self.particles, 0.5 * self.search.skin);
+        }
         let npairs = self.search.list.len();
         self.state = vec![0.0; npairs * stride];
         if !saved.is_empty() {
@@ -1020,6 +1023,15 @@ impl Simulation {
         let n = self.particles.len();
         self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
         self.reset_pair_buffers();
+        // The list came with the checkpoint: until its next build a particle stays within
+        // half the skin of its reference position, so within that plus its distance from
+        // the reference of where it is now.
+        if self.search.ref_pos.len() == n {
+            let moved = self.search.ref_pos.iter().zip(&self.particles.pos).map(|(r, x)| (x - r).norm()).fold(0.0, f64::max);
+            for p in self.providers.iter_mut() {
+                p.on_list_build(&self.particles, 0.5 * self.search.skin + moved);
+            }
+        }
         if let (Some((frames, entries)), Some(dir)) = (c.series, self.scene.output.dir.as_ref()) {
             self.series = Some(FrameSeries::resume(Path::new(dir), &self.scene.output.prefix, frames, entries));
         }

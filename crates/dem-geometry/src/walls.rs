@@ -553,6 +553,10 @@ pub struct Walls {
     draw_size: f64,
     max_velocity: f64,
     shared: Arc<Mutex<Shared>>,
+    /// Per particle, whether it may touch a wall before the next pair-list build (set at
+    /// list builds when every wall is a fixed plane with a contact-only law; `None`
+    /// otherwise, and then every particle takes the plane test each step).
+    near: Option<Vec<bool>>,
 }
 
 impl Walls {
@@ -646,6 +650,7 @@ impl Walls {
             draw_size,
             max_velocity: scene.run.max_velocity,
             shared: Arc::new(Mutex::new(shared)),
+            near: None,
         })
     }
 
@@ -806,12 +811,38 @@ impl ForceProvider for Walls {
     }
 
     fn on_reorder(&mut self, order: &[u32], _particles: &Particles) {
+        self.near = None;
         let old = std::mem::take(&mut self.hist);
         self.hist = order.iter().map(|&o| old.get(o as usize).cloned().unwrap_or_default()).collect();
         if self.prev_force.len() == order.len() {
             self.prev_force = order.iter().map(|&o| self.prev_force[o as usize]).collect();
             self.prev_torque = order.iter().map(|&o| self.prev_torque[o as usize]).collect();
         }
+    }
+
+    /// Marks the particles that may reach a wall before the next list build: those
+    /// closer to some plane than their radius plus `max_move` (and a relative margin for
+    /// rounding). The others need no test at all until then (LIGGGHTS keeps a neighbour
+    /// list for its walls the same way). Only for fixed planes with contact-only laws.
+    fn on_list_build(&mut self, particles: &Particles, max_move: f64) {
+        let fixed_planes = self
+            .walls
+            .iter()
+            .all(|w| matches!(w.wall.motion, Motion::Fixed) && w.plane.is_some() && w.laws.iter().flatten().all(|l| !l.has_reach()));
+        self.near = fixed_planes.then(|| {
+            for w in &mut self.walls {
+                w.update_transform();
+            }
+            let planes: Vec<(Vec3, Vec3)> = self.walls.iter().filter_map(|w| w.plane).collect();
+            let margin = max_move * (1.0 + 1e-9);
+            (0..particles.len())
+                .map(|i| {
+                    let (x, r) = (particles.pos[i], particles.radius[i]);
+                    let reach = r + margin + 1e-9 * r;
+                    planes.iter().any(|(point, normal)| (x - point).dot(normal) < reach)
+                })
+                .collect()
+        });
     }
 
     fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {
@@ -850,6 +881,7 @@ impl ForceProvider for Walls {
         let planes: Option<Vec<(Vec3, Vec3)>> =
             walls.iter().map(|w| w.plane.filter(|_| w.laws.iter().flatten().all(|l| !l.has_reach()))).collect();
         let (pos, radius) = (&particles.pos, &particles.radius);
+        let near = self.near.as_deref().filter(|v| v.len() == n);
         let accs: Vec<Acc> = force
             .par_chunks_mut(CHUNK)
             .zip(torque.par_chunks_mut(CHUNK))
@@ -862,10 +894,16 @@ impl ForceProvider for Walls {
                 // before the history test: no index checks in the test every particle takes
                 // (17 % fewer instructions in the wall pass of the five-plane bed).
                 let rows = b * CHUNK..b * CHUNK + fs.len();
+                let near = near.map(|v| &v[rows.clone()]);
                 let (pos, radius) = (&pos[rows.clone()], &radius[rows]);
                 for o in 0..fs.len() {
                     let i = b * CHUNK + o;
-                    if let Some(planes) = &planes {
+                    if let Some(near) = near {
+                        // Far from every wall since the last list build: nothing to do.
+                        if !near[o] && hs[o].is_empty() {
+                            continue;
+                        }
+                    } else if let Some(planes) = &planes {
                         let (x, r) = (pos[o], radius[o]);
                         if planes.iter().all(|(point, normal)| (x - point).dot(normal) >= r) && hs[o].is_empty() {
                             continue;
@@ -973,6 +1011,8 @@ impl ForceProvider for Walls {
             w.pose = *p;
             w.update_transform();
         }
+        // Which particles are near is known again at the next list build.
+        self.near = None;
         self.hist = s.hist;
         self.prev_force = s.prev_force;
         self.prev_torque = s.prev_torque;
