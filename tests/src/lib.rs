@@ -5,6 +5,9 @@
 //! * [`scenes`]: a Rust builder for small scenes (one or two spheres, frozen
 //!   supports) and a recorder of two-body impacts.
 
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub mod analytic;
 pub mod scenes;
 

@@ -62,6 +62,8 @@
 //! assert!(report.to_markdown("Pile versus study", None).contains("| cylinder_lift | stacking_angle |"));
 //! ```
 #![warn(missing_docs)]
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod breaks;
 pub mod compare;

@@ -57,6 +57,8 @@
 //! assert!(load.normal_force < 0.0 && load.normal_stress > 0.0);
 //! ```
 #![warn(missing_docs)]
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 mod error;
 mod set;

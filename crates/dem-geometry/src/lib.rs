@@ -89,6 +89,8 @@
 //! assert_eq!(handle.load("floor").unwrap().contacts, 0);
 //! ```
 #![warn(missing_docs)]
+// Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod bench;
 pub mod error;
