@@ -108,8 +108,9 @@ fn walls_toml_is_checked() {
 
 const SOFT: Mat = Mat { name: "bead", youngs: 5.0e7, poisson: 0.3, density: 1000.0 };
 
-/// 60 soft beads poured into a box mesh with a spinning paddle plate, with walls from TOML.
-fn pour(threads: usize) -> Simulation {
+/// 60 soft beads (radius 2-3 mm) released over a 50 mm square with `velocity`, under
+/// gravity, EPSD2 rolling, on `threads` threads; no walls yet.
+fn beads(threads: usize, seed: u64, velocity: [f64; 3]) -> Simulation {
     let mut b = SceneBuilder::new()
         .material(&SOFT)
         .material(&Q235)
@@ -122,10 +123,15 @@ fn pour(threads: usize) -> Simulation {
         radius: dem_core::scene::RadiusSpec::Range([0.002, 0.003]),
         lo: [-0.025, -0.025, 0.0],
         hi: [0.025, 0.025, 0.04],
-        seed: 3,
-        velocity: [0.3, -0.2, -0.5],
+        seed,
+        velocity,
     });
-    let mut sim = simulation(&b.build());
+    simulation(&b.build())
+}
+
+/// 60 soft beads poured into a box mesh with a spinning paddle plate, with walls from TOML.
+fn pour(threads: usize) -> Simulation {
+    let mut sim = beads(threads, 3, [0.3, -0.2, -0.5]);
     let text = r#"
         [[wall]]
         name = "box"
@@ -147,22 +153,7 @@ fn pour(threads: usize) -> Simulation {
 /// 60 soft beads poured into a box of five planes; with `still_motion` the floor has a
 /// zero-velocity linear motion, which turns the walls' near-particle list off.
 fn plane_box(still_motion: bool) -> Simulation {
-    let mut b = SceneBuilder::new()
-        .material(&SOFT)
-        .material(&Q235)
-        .interaction(&SOFT, &Q235, 0.5, 0.5, 0.001)
-        .interaction(&SOFT, &SOFT, 0.5, 0.5, 0.001);
-    b = b.dt(5e-6).gravity([0.0, 0.0, -G]).threads(1).law(dem_core::LawSpec::with_rolling("epsd2"));
-    b.scene.particles.push(dem_core::scene::ParticleSource::Random {
-        kind: "bead".into(),
-        count: 60,
-        radius: dem_core::scene::RadiusSpec::Range([0.002, 0.003]),
-        lo: [-0.025, -0.025, 0.0],
-        hi: [0.025, 0.025, 0.04],
-        seed: 5,
-        velocity: [0.4, -0.3, -0.5],
-    });
-    let mut sim = simulation(&b.build());
+    let mut sim = beads(1, 5, [0.4, -0.3, -0.5]);
     let floor_motion = if still_motion { "motion = { linear = { velocity = [0.0, 0.0, 0.0] } }" } else { "" };
     let mut text = format!(
         "[[wall]]\nname = \"floor\"\nmaterial = \"q235\"\nshape = {{ plane = {{ point = [0.0, 0.0, -0.005], normal = [0.0, 0.0, 1.0] }} }}\n{floor_motion}\n"

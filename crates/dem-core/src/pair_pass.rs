@@ -250,6 +250,7 @@ impl PairContext<'_> {
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
         let nb = self.schedule.blocks();
+        let uniform = self.uniform_slots();
         assert!(torque.len() == force.len() && coordination.len() == force.len() && force.len() + 1 >= offsets.len());
         // Each block's pair arrays (disjoint), split up front; the task of the block takes
         // them (the lock is never contended).
@@ -299,7 +300,7 @@ impl PairContext<'_> {
                 let mut sink = unsafe { sums.range(r0, end) };
                 let mut guard = blocks[b].lock().expect("a block's task never panics while holding it");
                 let (data, losses) = &mut *guard;
-                *losses = match self.uniform_slots() {
+                *losses = match uniform {
                     Some(slots) => {
                         self.block_batched(slots, p, std::iter::once(offsets[r0] as usize..offsets[r1] as usize), end, data, &mut sink)
                     }
@@ -327,7 +328,7 @@ impl PairContext<'_> {
             let mut data = PairData { base: 0, touch, state, force: pair_force, consts };
             let mut sink = Sink { base: 0, force, torque, coordination };
             let n = sink.force.len();
-            let (dl, fl) = match self.uniform_slots() {
+            let (dl, fl) = match uniform {
                 Some(slots) => self.block_batched(slots, p, self.schedule.far_rows.iter().map(tail), n, &mut data, &mut sink),
                 None => self.rows_mixed(p, self.schedule.far_rows.iter().map(|i| (*i as usize, tail(i))), &mut data, &mut sink),
             };

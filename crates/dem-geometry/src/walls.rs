@@ -427,6 +427,12 @@ impl WallRt {
         self.centre
     }
 
+    /// Point and normal (world frame) of a plane whose laws act only on touching: the
+    /// walls that the cheap skip tests may pass over.
+    fn contact_only_plane(&self) -> Option<(Vec3, Vec3)> {
+        self.plane.filter(|_| self.laws.iter().flatten().all(|l| !l.has_reach()))
+    }
+
     /// Contacts of a sphere (world frame).
     fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
         match &self.wall.shape {
@@ -825,15 +831,12 @@ impl ForceProvider for Walls {
     /// rounding). The others need no test at all until then (LIGGGHTS keeps a neighbour
     /// list for its walls the same way). Only for fixed planes with contact-only laws.
     fn on_list_build(&mut self, particles: &Particles, max_move: f64) {
-        let fixed_planes = self
-            .walls
-            .iter()
-            .all(|w| matches!(w.wall.motion, Motion::Fixed) && w.plane.is_some() && w.laws.iter().flatten().all(|l| !l.has_reach()));
-        self.near = fixed_planes.then(|| {
-            for w in &mut self.walls {
-                w.update_transform();
-            }
-            let planes: Vec<(Vec3, Vec3)> = self.walls.iter().filter_map(|w| w.plane).collect();
+        for w in &mut self.walls {
+            w.update_transform();
+        }
+        let planes: Option<Vec<(Vec3, Vec3)>> =
+            self.walls.iter().map(|w| w.contact_only_plane().filter(|_| matches!(w.wall.motion, Motion::Fixed))).collect();
+        self.near = planes.map(|planes| {
             let margin = max_move * (1.0 + 1e-9);
             (0..particles.len())
                 .map(|i| {
@@ -878,8 +881,7 @@ impl ForceProvider for Walls {
         // When every wall is a plane with a contact-only law, a particle without wall
         // history that is farther than its radius from every plane has nothing to do:
         // that test, in one tight loop, skips most particles.
-        let planes: Option<Vec<(Vec3, Vec3)>> =
-            walls.iter().map(|w| w.plane.filter(|_| w.laws.iter().flatten().all(|l| !l.has_reach()))).collect();
+        let planes: Option<Vec<(Vec3, Vec3)>> = walls.iter().map(WallRt::contact_only_plane).collect();
         let (pos, radius) = (&particles.pos, &particles.radius);
         let near = self.near.as_deref().filter(|v| v.len() == n);
         let accs: Vec<Acc> = force
