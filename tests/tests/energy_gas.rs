@@ -84,3 +84,24 @@ fn elastic_gas_conserves_mechanical_energy() {
     assert!(dev_mech < 1e-4, "kinetic + contact elastic conserved within 1e-4 (reference 7.4), got {dev_mech:e}");
     assert_eq!(sim.energy().dissipated_damping, 0.0, "e = 1: no damping loss");
 }
+
+#[test]
+fn set_up_leaves_the_springs_unloaded() {
+    // Two glass beads (R = 1 mm) created overlapping by 100 nm while sliding past each
+    // other at 0.2 m/s, elastic (e = 1: no dashpots), frictional: building the
+    // simulation computes the first forces, but must not load the tangential spring, so
+    // the stored elastic energy is the Hertz normal spring's alone, (8/15) E* sqrt(R*)
+    // delta^(5/2) (Johnson 1985, eq. 4.22 integrated). A spring loaded by one step
+    // (0.2 m/s x 1e-7 s = 20 nm, below the Coulomb limit) would add 6.7 %.
+    let (r, delta) = (1e-3, 1e-7);
+    let sim = SceneBuilder::new()
+        .material(&GLASS)
+        .interaction(&GLASS, &GLASS, 1.0, 0.5, 0.0)
+        .dt(1e-7)
+        .list("glass", r, vec![[0.0; 3], [2.0 * r - delta, 0.0, 0.0]], vec![[0.0, 0.1, 0.0], [0.0, -0.1, 0.0]], false)
+        .simulation();
+    let (e_star, r_star) = (e_eff(&GLASS, &GLASS), reduced(r, r));
+    let expected = 8.0 / 15.0 * e_star * r_star.sqrt() * delta.powf(2.5);
+    let stored = sim.energy().contact_elastic;
+    assert!(rel_err(stored, expected) < 1e-6, "stored {stored:e} J, Hertz normal spring {expected:e} J");
+}

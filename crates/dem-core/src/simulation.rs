@@ -579,8 +579,15 @@ impl Simulation {
     }
 
     /// All forces at the current state, without moving anything (set-up, restarts).
+    /// Evaluating a law also advances its springs by one step; the contacts that
+    /// remain get their histories back, so that set-up does not load them.
     fn compute_forces(&mut self, account: bool) {
+        let kept = self.state.clone();
         self.pair_forces(account, false);
+        let stride = self.stride;
+        for (k, _) in self.touch.iter().enumerate().filter(|(_, t)| **t != 0) {
+            self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
+        }
         self.provider_forces();
         self.gather(None);
     }
