@@ -200,6 +200,14 @@ proptest! {
 /// pairs that wrap around the box, so every phase of the pair loop runs), after 150
 /// steps.
 fn periodic_gas(threads: usize, law: LawSpec, batched: bool) -> Simulation {
+    let mut sim = periodic_gas_at_rest(threads, law, batched);
+    sim.run_steps(150).unwrap();
+    assert!(sim.contacts().len() > 50, "the gas collides");
+    sim
+}
+
+/// The gas of [`periodic_gas`] before its first step.
+fn periodic_gas_at_rest(threads: usize, law: LawSpec, batched: bool) -> Simulation {
     let mut rng = SplitMix64::new(7);
     let (n, spacing) = (12usize, 2.001e-3);
     let mut positions = Vec::new();
@@ -223,10 +231,37 @@ fn periodic_gas(threads: usize, law: LawSpec, batched: bool) -> Simulation {
         .threads(threads)
         .list("glass", 1e-3, positions, velocities, false)
         .simulation();
-    let mut sim = if batched { sim } else { sim.without_batching() };
-    sim.run_steps(150).unwrap();
-    assert!(sim.contacts().len() > 50, "the gas collides");
-    sim
+    if batched { sim } else { sim.without_batching() }
+}
+
+#[test]
+fn drift_inside_the_pair_loop_equals_a_separate_pass() {
+    // Most steps drift block by block inside the pair loop, trusting the last kick's
+    // prediction that no list build is due. Changing the state between steps (here:
+    // setting the same time step again) makes the next step drift in a pass of its own
+    // and test the skin on the way: both give the same bits, with the list rebuilt at
+    // the same steps, on the batched path and on the per-pair path.
+    const STEPS: u64 = 1000;
+    for batched in [true, false] {
+        let mut a = periodic_gas_at_rest(2, LawSpec::with_rolling("epsd2"), batched);
+        a.run_steps(STEPS).unwrap();
+        let mut b = periodic_gas_at_rest(2, LawSpec::with_rolling("epsd2"), batched);
+        for _ in 0..STEPS {
+            let dt = b.dt();
+            b.set_dt(dt).unwrap();
+            b.step().unwrap();
+        }
+        let (ta, tb) = (a.timings(), b.timings());
+        assert_eq!(tb.separate_drifts, STEPS, "every step of b drifts on its own");
+        let builds = a.neighbour_search().builds;
+        assert!(builds >= 3, "the list is rebuilt during the run ({builds} builds)");
+        assert!(ta.separate_drifts < builds, "a drifts on its own only before list builds ({} of {STEPS})", ta.separate_drifts);
+        assert_eq!(builds, b.neighbour_search().builds, "batched {batched}: list builds differ");
+        for id in 0..1500 {
+            assert_eq!(bits(&a, id), bits(&b, id), "batched {batched}: particle {id} differs");
+        }
+        assert_eq!(a.energy(), b.energy(), "batched {batched}: energy budgets differ");
+    }
 }
 
 #[test]

@@ -24,12 +24,21 @@ pub(crate) struct Drift<'a> {
     pub reference: &'a [Vec3],
 }
 
-impl Drift<'_> {
+impl<'a> Drift<'a> {
     /// Kicks by `half` = dt/2 with the last forces, drifts by `dt`, predicts the
     /// velocities at the force time t + dt (second order, for dashpots and spring
     /// increments) and zeroes the force sums for this step. Returns whether a particle
     /// moved farther than `sqrt(limit)` from its reference position (true without one).
     pub fn run(self, half: f64, dt: f64, limit: f64) -> bool {
+        let reference = self.reference;
+        let xs = self.drift(half, dt);
+        reference.len() != xs.len() || xs.iter().zip(reference).any(|(x, r)| (x - r).norm_squared() > limit)
+    }
+
+    /// [`run`](Self::run) without the test against the reference positions (when the
+    /// last kick has already found that no particle gets that far: [`Kick::run`]).
+    /// Returns the new positions.
+    pub fn drift(self, half: f64, dt: f64) -> &'a mut [Vec3] {
         let n = self.pos.len();
         let (xs, vs, ws) = (self.pos, &mut self.vel[..n], &mut self.omega[..n]);
         let (vps, wps, fs, ts) = (&mut self.vel_pred[..n], &mut self.omega_pred[..n], &mut self.force[..n], &mut self.torque[..n]);
@@ -47,7 +56,7 @@ impl Drift<'_> {
             fs[o] = Vec3::zeros();
             ts[o] = Vec3::zeros();
         }
-        self.reference.len() != n || xs.iter().zip(self.reference).any(|(x, r)| (x - r).norm_squared() > limit)
+        xs
     }
 }
 
@@ -62,13 +71,28 @@ pub(crate) struct Kick<'a> {
     pub inv_inertia: &'a [f64],
     pub radius: &'a [f64],
     pub pos: &'a [Vec3],
+    /// The reference positions of the last list build (empty when there are none).
+    pub reference: &'a [Vec3],
+}
+
+/// What one [`Kick`] pass found.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct KickReport {
+    /// The first particle (index in the block) whose state is unstable.
+    pub first_bad: Option<usize>,
+    /// Whether the next drift, with these velocities and forces, will carry some
+    /// particle farther than the skin test's limit from its reference position.
+    pub next_far: bool,
 }
 
 impl Kick<'_> {
-    /// Adds gravity `g` to the force sums; with `half` = Some(dt/2) also kicks and
-    /// returns the first particle (index in the block) whose state is unstable: not
-    /// finite, outside the domain, or moving more than a quarter radius per step.
-    pub fn run(self, g: Vec3, half: Option<f64>, dt: f64, domain: &Domain) -> Option<usize> {
+    /// Adds gravity `g` to the force sums; with `kick` also kicks by `half` = dt/2.
+    /// Reports the first particle whose state is unstable (not finite, outside the
+    /// domain, or moving more than a quarter radius per step), and whether the next
+    /// step's drift will move a particle farther than `sqrt(limit)` from its reference:
+    /// the drift's own operations on the same numbers, so the answer is exact and the
+    /// next step may drift block by block inside the pair loop ([`Drift::drift`]).
+    pub fn run(self, g: Vec3, half: f64, kick: bool, dt: f64, limit: f64, domain: &Domain) -> KickReport {
         let n = self.force.len();
         let (fs, ts, vs, ws) = (self.force, &self.torque[..n], &mut self.vel[..n], &mut self.omega[..n]);
         let (mass, inv_mass, inv_inertia) = (&self.mass[..n], &self.inv_mass[..n], &self.inv_inertia[..n]);
@@ -76,19 +100,28 @@ impl Kick<'_> {
         for (f, &m) in fs.iter_mut().zip(mass) {
             *f += g * m;
         }
-        let half = half?;
-        let mut first_bad = None;
+        let mut report = KickReport { first_bad: None, next_far: self.reference.len() != n };
+        let reference = if report.next_far { pos } else { &self.reference[..n] };
         for o in 0..n {
-            let v = vs[o] + fs[o] * (inv_mass[o] * half);
-            let w = ws[o] + ts[o] * (inv_inertia[o] * half);
-            (vs[o], ws[o]) = (v, w);
+            let dv = fs[o] * (inv_mass[o] * half);
             let x = &pos[o];
-            let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
-            let stable = finite && v.norm_squared() * dt * dt <= 0.0625 * radius[o] * radius[o] && domain.contains(x);
-            if !stable && first_bad.is_none() {
-                first_bad = Some(o);
-            }
+            let v = if kick {
+                let v = vs[o] + dv;
+                let w = ws[o] + ts[o] * (inv_inertia[o] * half);
+                (vs[o], ws[o]) = (v, w);
+                let finite = (x.x + x.y + x.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite();
+                let stable = finite && v.norm_squared() * dt * dt <= 0.0625 * radius[o] * radius[o] && domain.contains(x);
+                if !stable && report.first_bad.is_none() {
+                    report.first_bad = Some(o);
+                }
+                v
+            } else {
+                vs[o]
+            };
+            // The next drift: x + (v + dv) dt, as `Drift::drift` computes it.
+            let next = x + (v + dv) * dt;
+            report.next_far |= (next - reference[o]).norm_squared() > limit;
         }
-        first_bad
+        report
     }
 }

@@ -18,44 +18,139 @@
 
 use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch, LANES, PairInput};
 use crate::contact::{ContactKinematics, ContactLaw};
+use crate::integrate::Drift;
 use crate::math::Vec3;
 use crate::neighbour::{BLOCK, PairList};
 use rayon::prelude::*;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-/// The particle sums, shared by the block tasks of the pair loop; which task may write
-/// which particles is decided by the schedule ([`PairContext::run`]).
-struct SharedSums {
-    force: *mut Vec3,
-    torque: *mut Vec3,
-    coordination: *mut u32,
+/// Raw views of the particle arrays, shared by the block tasks of the pair loop; which
+/// task may touch which particles, and when, is decided by the schedule
+/// ([`PairContext::run`]). All arrays have `len` entries.
+pub(crate) struct Arrays {
+    pub len: usize,
+    pub pos: *mut Vec3,
+    pub vel: *mut Vec3,
+    pub omega: *mut Vec3,
+    pub vel_pred: *mut Vec3,
+    pub omega_pred: *mut Vec3,
+    pub force: *mut Vec3,
+    pub torque: *mut Vec3,
+    pub coordination: *mut u32,
+    pub radius: *const f64,
+    pub kind: *const u16,
+    pub inv_mass: *const f64,
+    pub inv_inertia: *const f64,
 }
 
-// SAFETY: the pointers are only turned into slices by `range`, whose callers guarantee
-// that no two live slices overlap.
-unsafe impl Sync for SharedSums {}
+// SAFETY: the pointers are only turned into slices by the methods below, whose callers
+// guarantee that no slice that writes overlaps any other live slice.
+unsafe impl Sync for Arrays {}
 
-impl SharedSums {
+impl Arrays {
+    /// The arrays of `p` (with the predicted velocities), which must all be as long as
+    /// `p.pos` and stay borrowed, untouched, for as long as the views live.
+    pub fn new(p: &mut crate::particles::Particles, vel_pred: &mut [Vec3], omega_pred: &mut [Vec3]) -> Self {
+        let len = p.pos.len();
+        let vecs = [p.vel.len(), p.omega.len(), vel_pred.len(), omega_pred.len(), p.force.len(), p.torque.len()];
+        let others = [p.coordination.len(), p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
+        assert!(vecs.iter().chain(&others).all(|&l| l == len), "every particle array has one entry per particle");
+        Arrays {
+            len,
+            pos: p.pos.as_mut_ptr(),
+            vel: p.vel.as_mut_ptr(),
+            omega: p.omega.as_mut_ptr(),
+            vel_pred: vel_pred.as_mut_ptr(),
+            omega_pred: omega_pred.as_mut_ptr(),
+            force: p.force.as_mut_ptr(),
+            torque: p.torque.as_mut_ptr(),
+            coordination: p.coordination.as_mut_ptr(),
+            radius: p.radius.as_ptr(),
+            kind: p.kind.as_ptr(),
+            inv_mass: p.inv_mass.as_ptr(),
+            inv_inertia: p.inv_inertia.as_ptr(),
+        }
+    }
+
     /// The sums of particles `lo..hi`.
     ///
     /// # Safety
-    /// `hi` is within the arrays, and no other live `Sink` covers any of `lo..hi`.
-    unsafe fn range(&self, lo: usize, hi: usize) -> Sink<'_> {
+    /// `lo <= hi <= len`, and no other live view covers any of `lo..hi`.
+    unsafe fn sink(&self, lo: usize, hi: usize) -> Sink<'_> {
+        debug_assert!(lo <= hi && hi <= self.len);
+        let n = hi - lo;
         // SAFETY: the caller's contract.
         unsafe {
             Sink {
                 base: lo,
-                force: std::slice::from_raw_parts_mut(self.force.add(lo), hi - lo),
-                torque: std::slice::from_raw_parts_mut(self.torque.add(lo), hi - lo),
-                coordination: std::slice::from_raw_parts_mut(self.coordination.add(lo), hi - lo),
+                force: std::slice::from_raw_parts_mut(self.force.add(lo), n),
+                torque: std::slice::from_raw_parts_mut(self.torque.add(lo), n),
+                coordination: std::slice::from_raw_parts_mut(self.coordination.add(lo), n),
             }
+        }
+    }
+
+    /// The state of particles `lo..hi`, read-only.
+    ///
+    /// # Safety
+    /// `lo <= hi <= len`, and no live view that writes covers any of `lo..hi` (a sink
+    /// may: it holds only the sums, which bodies do not).
+    unsafe fn bodies(&self, lo: usize, hi: usize) -> Bodies<'_> {
+        debug_assert!(lo <= hi && hi <= self.len);
+        let n = hi - lo;
+        // SAFETY: the caller's contract.
+        unsafe {
+            let v = |a: *mut Vec3| std::slice::from_raw_parts(a.add(lo), n);
+            let f = |a: *const f64| std::slice::from_raw_parts(a.add(lo), n);
+            Bodies {
+                base: lo,
+                pos: v(self.pos),
+                vel: v(self.vel),
+                omega: v(self.omega),
+                vel_pred: v(self.vel_pred),
+                omega_pred: v(self.omega_pred),
+                radius: f(self.radius),
+                kind: std::slice::from_raw_parts(self.kind.add(lo), n),
+                inv_mass: f(self.inv_mass),
+                inv_inertia: f(self.inv_inertia),
+            }
+        }
+    }
+
+    /// First half kick and drift of particles `lo..hi` ([`Drift::drift`]), and their
+    /// coordination counts set to zero for the pair loop.
+    ///
+    /// # Safety
+    /// `lo <= hi <= len`, and no other live view covers any of `lo..hi`.
+    unsafe fn drift(&self, lo: usize, hi: usize, half: f64, dt: f64) {
+        debug_assert!(lo <= hi && hi <= self.len);
+        let n = hi - lo;
+        // SAFETY: the caller's contract.
+        unsafe {
+            let m = |a: *mut Vec3| std::slice::from_raw_parts_mut(a.add(lo), n);
+            Drift {
+                pos: m(self.pos),
+                vel: m(self.vel),
+                omega: m(self.omega),
+                vel_pred: m(self.vel_pred),
+                omega_pred: m(self.omega_pred),
+                force: m(self.force),
+                torque: m(self.torque),
+                inv_mass: std::slice::from_raw_parts(self.inv_mass.add(lo), n),
+                inv_inertia: std::slice::from_raw_parts(self.inv_inertia.add(lo), n),
+                reference: &[],
+            }
+            .drift(half, dt);
+            std::slice::from_raw_parts_mut(self.coordination.add(lo), n).fill(0);
         }
     }
 }
 
-/// Read-only particle arrays the pair loop needs.
+/// Read-only particle arrays the pair loop needs: those of particles `base..base +
+/// pos.len()`.
 pub(crate) struct Bodies<'a> {
+    pub base: usize,
     pub pos: &'a [Vec3],
     pub vel: &'a [Vec3],
     pub omega: &'a [Vec3],
@@ -236,22 +331,45 @@ impl Pending {
 }
 
 impl PairContext<'_> {
-    /// Contact forces of every pair, added into `sums` (which must start at zero).
-    /// Returns the energy dissipated by damping and by friction.
+    /// Contact forces of every pair, added into the sums of `arrays`, which must start
+    /// at zero. Returns the energy dissipated by damping and by friction.
+    ///
+    /// With `drift = Some((dt / 2, dt))` the first half kick and drift of the step
+    /// ([`Drift::drift`], which zeroes the sums) is done here too: block by block just
+    /// before the first pairs that read the block, while its particles are still in the
+    /// caches (or in one pass first, when some law does not batch). The caller must know
+    /// that no particle drifts beyond half the skin (no list build is due): the last
+    /// kick predicted it exactly (`Kick::run`).
     ///
     /// Even blocks come first, then odd ones; an odd block b waits only for its even
     /// neighbours b - 1 and b + 1 (the only blocks whose particles it shares), not for
     /// every even block, so no thread idles at a barrier between the two halves. Every
     /// particle still receives its sums in the same order (its even block's pairs before
-    /// its odd block's), so the result is the same for any thread count.
-    pub fn run(&self, p: &Bodies, pairs: PairData, sums: Sink) -> (f64, f64) {
+    /// its odd block's), so the result is the same for any thread count. Each even block
+    /// b drifts blocks b and b + 1, the particles its pairs read.
+    pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> (f64, f64) {
         let PairData { touch, state, force: pair_force, consts, .. } = pairs;
-        let Sink { force, torque, coordination, .. } = sums;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
         let nb = self.schedule.blocks();
         let uniform = self.uniform_slots();
-        assert!(torque.len() == force.len() && coordination.len() == force.len() && force.len() + 1 >= offsets.len());
+        let n = arrays.len;
+        assert!(n + 1 >= offsets.len() && (nb == 0 || starts[nb] as usize == n));
+        let drift = match (drift, uniform) {
+            (Some((half, dt)), None) => {
+                // SAFETY: one view per BLOCK rows, disjoint, nothing else live.
+                (0..n.div_ceil(BLOCK))
+                    .into_par_iter()
+                    .for_each(|c| unsafe { arrays.drift(c * BLOCK, (c * BLOCK + BLOCK).min(n), half, dt) });
+                None
+            }
+            (drift, _) => drift,
+        };
+        if let (Some((half, dt)), 0) = (drift, nb) {
+            // No blocks (no particles, or a list not built yet): the drift alone.
+            // SAFETY: the only view.
+            unsafe { arrays.drift(0, n, half, dt) };
+        }
         // Each block's pair arrays (disjoint), split up front; the task of the block takes
         // them (the lock is never contended).
         let mut blocks = Vec::with_capacity(nb);
@@ -269,7 +387,6 @@ impl PairContext<'_> {
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
         let done: Vec<AtomicBool> = (0..nb).map(|_| AtomicBool::new(false)).collect();
-        let sums = SharedSums { force: force.as_mut_ptr(), torque: torque.as_mut_ptr(), coordination: coordination.as_mut_ptr() };
         let worker = || {
             loop {
                 let slot = next.fetch_add(1, Ordering::Relaxed);
@@ -289,6 +406,12 @@ impl PairContext<'_> {
                             }
                         }
                     }
+                } else if let Some((half, dt)) = drift {
+                    for c in [b, b + 1].into_iter().filter(|&c| c < nb) {
+                        // SAFETY: blocks b and b + 1 are touched by no other task until
+                        // this one is done (see below).
+                        unsafe { arrays.drift(starts[c] as usize, starts[c + 1] as usize, half, dt) };
+                    }
                 }
                 let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
                 // Particles of blocks b and b + 1.
@@ -296,17 +419,22 @@ impl PairContext<'_> {
                 // SAFETY: the particles r0..end are written by this block and by its
                 // neighbours b - 1 and b + 1 only; same-parity blocks never share particles,
                 // and an odd block starts only after both even neighbours are done (the
-                // Acquire above pairs with their Release below).
-                let mut sink = unsafe { sums.range(r0, end) };
+                // Acquire above pairs with their Release below). The drifts of an even
+                // block are over before its views are made; every far pair waits for all.
+                let mut sink = unsafe { arrays.sink(r0, end) };
                 let mut guard = blocks[b].lock().expect("a block's task never panics while holding it");
                 let (data, losses) = &mut *guard;
                 *losses = match uniform {
                     Some(slots) => {
-                        self.block_batched(slots, p, std::iter::once(offsets[r0] as usize..offsets[r1] as usize), end, data, &mut sink)
+                        let bodies = unsafe { arrays.bodies(r0, end) };
+                        let pairs = std::iter::once(offsets[r0] as usize..offsets[r1] as usize);
+                        self.block_batched(slots, &bodies, pairs, end, data, &mut sink)
                     }
                     None => {
+                        // Drifted up front (above), so every particle may be read.
+                        let bodies = unsafe { arrays.bodies(0, n) };
                         let rows = (r0..r1).map(|i| (i, offsets[i] as usize..self.schedule.near_end[i] as usize));
-                        self.rows_mixed(p, rows, data, &mut sink)
+                        self.rows_mixed(&bodies, rows, data, &mut sink)
                     }
                 };
                 drop(guard);
@@ -326,11 +454,11 @@ impl PairContext<'_> {
         if !self.schedule.far_rows.is_empty() {
             let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
             let mut data = PairData { base: 0, touch, state, force: pair_force, consts };
-            let mut sink = Sink { base: 0, force, torque, coordination };
-            let n = sink.force.len();
+            // SAFETY: every task is done; these are the only views.
+            let (bodies, mut sink) = unsafe { (arrays.bodies(0, n), arrays.sink(0, n)) };
             let (dl, fl) = match uniform {
-                Some(slots) => self.block_batched(slots, p, self.schedule.far_rows.iter().map(tail), n, &mut data, &mut sink),
-                None => self.rows_mixed(p, self.schedule.far_rows.iter().map(|i| (*i as usize, tail(i))), &mut data, &mut sink),
+                Some(slots) => self.block_batched(slots, &bodies, self.schedule.far_rows.iter().map(tail), n, &mut data, &mut sink),
+                None => self.rows_mixed(&bodies, self.schedule.far_rows.iter().map(|i| (*i as usize, tail(i))), &mut data, &mut sink),
             };
             losses.0 += dl;
             losses.1 += fl;
@@ -451,19 +579,26 @@ impl PairContext<'_> {
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
         let constant_torque = self.rolling == BatchRolling::ConstantTorque;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
-        // list, the firsts and this block's pair arrays; particle indices (firsts and
-        // neighbours) are below n and images below 27 (built so, checked when a list is
-        // restored from a checkpoint); every body array has length n; kinds are below
-        // ntypes (checked when particles are created).
+        // list, the firsts and this block's pair arrays; particles are read at i - lo and
+        // j - lo, where i lies in lo..limit (checked per range below) and j is replaced by
+        // i unless it is below the limit (j > i in the half list), so both are below n;
+        // images are below 27 (built so, checked when a list is restored from a
+        // checkpoint); every body array has length n; kinds are below ntypes (checked
+        // when particles are created).
         let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
         let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
         let mut found = [(0u32, 0u32, 0u32); SEGMENT];
         let mut delta = [Vec3::zeros(); SEGMENT];
         let mut ended = [0u32; SEGMENT];
         let base = data.base;
+        // Particles are read as p.x[i - lo]: the bodies may cover only this block's.
+        let lo = p.base;
+        assert!(limit <= lo + n, "the bodies hold every particle below the limit");
         let segments = pairs.flat_map(|r| {
             assert!(r.start >= base && r.end <= base + npairs, "pairs within the block's arrays");
             assert!(r.end <= neighbours.len() && r.end <= firsts.len() && (!PERIODIC || r.end <= images.len()));
+            // Rows ascend, so every first particle of the range lies in lo..limit.
+            assert!(r.is_empty() || (firsts[r.start] as usize >= lo && (firsts[r.end - 1] as usize) < limit));
             r.clone().step_by(SEGMENT).map(move |k0| k0..(k0 + SEGMENT).min(r.end))
         });
         for segment in segments {
@@ -473,12 +608,15 @@ impl PairContext<'_> {
             for k in k0..k1 {
                 let (i, j) = unsafe { (*firsts.get_unchecked(k) as usize, *neighbours.get_unchecked(k) as usize) };
                 let lk = k - data.base;
-                let mut d = at(p.pos, i) - at(p.pos, j);
+                let near = j < limit;
+                // A pair beyond the limit is read as (i, i), outside the contact test: its
+                // second particle may lie outside the bodies (and be drifting).
+                let (li, lj) = (i - lo, if near { j } else { i } - lo);
+                let mut d = at(p.pos, li) - at(p.pos, lj);
                 if PERIODIC {
                     d += unsafe { *self.shifts.get_unchecked(*images.get_unchecked(k) as usize) };
                 }
-                let rs = at_f(p.radius, i) + at_f(p.radius, j);
-                let near = j < limit;
+                let rs = at_f(p.radius, li) + at_f(p.radius, lj);
                 let touching = (d.norm_squared() < rs * rs) & near;
                 let touch = unsafe { *data.touch.get_unchecked(lk) };
                 found[c] = (lk as u32, i as u32, j as u32);
@@ -496,8 +634,9 @@ impl PairContext<'_> {
                 data.state[lk * SLOTS..lk * SLOTS + SLOTS].fill(0.0);
             }
             // Pass 2: the contacts into batches.
-            for (&(lk, i, j), &d) in found[..c].iter().zip(&delta[..c]) {
-                let (lk, i, j) = (lk as usize, i as usize, j as usize);
+            for (&(lk, gi, gj), &d) in found[..c].iter().zip(&delta[..c]) {
+                // Contacts are near pairs: both particles lie in lo..limit.
+                let (lk, i, j) = (lk as usize, gi as usize - lo, gj as usize - lo);
                 let (ki, kj) = unsafe { (*p.kind.get_unchecked(i) as usize, *p.kind.get_unchecked(j) as usize) };
                 let li = unsafe { *self.law_index.get_unchecked(ki * self.ntypes + kj) } as u32;
                 let pending = &mut queue[cur];
@@ -525,7 +664,7 @@ impl PairContext<'_> {
                 };
                 let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
                 pending.batch.set_array(l, &input, state);
-                pending.lanes[l] = (lk as u32, i as u32, j as u32);
+                pending.lanes[l] = (lk as u32, gi, gj);
                 pending.len += 1;
                 if pending.len == LANES {
                     cur = 1 - cur;
@@ -608,6 +747,7 @@ impl PairContext<'_> {
         let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
         let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
         let zero_reach = self.reach == 0.0;
+        assert_eq!(p.base, 0, "the mixed path reads particles by their index");
         for (i, range) in rows {
             let (xi, ri, ki) = (p.pos[i], p.radius[i], p.kind[i] as usize);
             let (vi, wi, vpi, wpi, iii) = (p.vel[i], p.omega[i], p.vel_pred[i], p.omega_pred[i], p.inv_inertia[i]);

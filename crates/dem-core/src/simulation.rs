@@ -11,20 +11,21 @@ use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
-use crate::integrate::{Drift, Kick};
+use crate::integrate::{Drift, Kick, KickReport};
 use crate::material::MaterialTable;
 use crate::math::{Vec3, vec3};
 use crate::neighbour::{BLOCK, NeighbourSearch};
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
 use crate::output::{FrameSeries, write_atomic};
-use crate::pair_pass::{Bodies, PairContext, PairData, Schedule, Sink, pair_constants};
+use crate::pair_pass::{Arrays, PairContext, PairData, Schedule, pair_constants};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
 use crate::scene::Scene;
 use crate::timestep::{hertz_time, rayleigh_time};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -121,6 +122,9 @@ pub struct Simulation {
     timings: StepTimings,
     vel_pred: Vec<Vec3>,
     omega_pred: Vec<Vec3>,
+    /// Whether the next drift moves some particle beyond half the skin, as the last
+    /// kick predicted (`None`: unknown, the state has been changed since).
+    next_far: Option<bool>,
     index_by_id: Vec<u32>,
     damping_loss: f64,
     friction_loss: f64,
@@ -266,6 +270,7 @@ impl Simulation {
             timings: StepTimings::default(),
             vel_pred: Vec::new(),
             omega_pred: Vec::new(),
+            next_far: None,
             index_by_id: Vec::new(),
             damping_loss: 0.0,
             friction_loss: 0.0,
@@ -362,6 +367,7 @@ impl Simulation {
         crate::error::positive("dt", dt)?;
         Self::check_dt(dt, &self.limit, self.scene.run.allow_large_time_step)?;
         self.dt = dt;
+        self.next_far = None;
         Ok(())
     }
 
@@ -411,6 +417,7 @@ impl Simulation {
             && !self.particles.is_frozen(i)
         {
             self.particles.vel[i] = v;
+            self.next_far = None;
         }
     }
 
@@ -420,6 +427,7 @@ impl Simulation {
             && !self.particles.is_frozen(i)
         {
             self.particles.omega[i] = w;
+            self.next_far = None;
         }
     }
 
@@ -450,19 +458,7 @@ impl Simulation {
         for x in self.particles.pos.iter_mut() {
             self.domain.wrap(x);
         }
-        // Histories of the old list, keyed by id pair (smaller id first).
-        let stride = self.stride;
-        let mut saved: std::collections::HashMap<(u64, u64), (bool, usize)> = std::collections::HashMap::new();
-        if stride > 0 && !self.search.list.is_empty() {
-            let firsts = self.search.list.firsts();
-            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
-                let s = &self.state[k * stride..(k + 1) * stride];
-                if s.iter().any(|&x| x != 0.0) {
-                    let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
-                    saved.insert((a.min(b), a.max(b)), (a < b, k));
-                }
-            }
-        }
+        let saved = self.histories_by_id();
         let old_state = std::mem::take(&mut self.state);
         let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
         let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
@@ -480,23 +476,8 @@ impl Simulation {
         for p in self.providers.iter_mut() {
             p.on_list_build(&self.particles, 0.5 * self.search.skin);
         }
-        let npairs = self.search.list.len();
-        self.state = vec![0.0; npairs * stride];
-        if !saved.is_empty() {
-            let firsts = self.search.list.firsts();
-            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
-                let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
-                if let Some(&(old_first_smaller, old_k)) = saved.get(&(a.min(b), a.max(b))) {
-                    let li =
-                        self.law_index[self.particles.kind[i as usize] as usize * self.ntypes + self.particles.kind[j as usize] as usize];
-                    let dst = &mut self.state[k * stride..(k + 1) * stride];
-                    dst.copy_from_slice(&old_state[old_k * stride..(old_k + 1) * stride]);
-                    if old_first_smaller != (a < b) {
-                        self.laws[li as usize].swap_state(dst);
-                    }
-                }
-            }
-        }
+        self.state = vec![0.0; self.search.list.len() * self.stride];
+        self.carry_histories(&saved, &old_state, |id| id);
         self.reset_pair_buffers();
         Ok(())
     }
@@ -504,6 +485,120 @@ impl Simulation {
     /// Sizes the per-pair buffers for the current list. Pairs that carry history count
     /// as touching until their next evaluation, so that a contact which ended while
     /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
+    /// Every pair of the list with a history: (smaller id, larger id) -> (whether the
+    /// pair's first particle has the smaller id, pair index).
+    fn histories_by_id(&self) -> HashMap<(ParticleId, ParticleId), (bool, usize)> {
+        let stride = self.stride;
+        let mut saved = HashMap::new();
+        if stride > 0 && !self.search.list.is_empty() {
+            let firsts = self.search.list.firsts();
+            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+                if self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) {
+                    let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
+                    saved.insert((a.min(b), a.max(b)), (a < b, k));
+                }
+            }
+        }
+        saved
+    }
+
+    /// Copies the histories `saved` (of [`histories_by_id`](Self::histories_by_id),
+    /// pointing into `old_state`) to the pairs of the current list whose particles map
+    /// to a saved pair by `origin`, turned round where the pair's order is reversed.
+    fn carry_histories(
+        &mut self,
+        saved: &HashMap<(ParticleId, ParticleId), (bool, usize)>,
+        old_state: &[f64],
+        origin: impl Fn(ParticleId) -> ParticleId,
+    ) {
+        let stride = self.stride;
+        if saved.is_empty() {
+            return;
+        }
+        let firsts = self.search.list.firsts();
+        for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+            let (a, b) = (origin(self.particles.id[i as usize]), origin(self.particles.id[j as usize]));
+            if let Some(&(old_first_smaller, old_k)) = saved.get(&(a.min(b), a.max(b))) {
+                let li = self.law_index[self.particles.kind[i as usize] as usize * self.ntypes + self.particles.kind[j as usize] as usize];
+                let dst = &mut self.state[k * stride..(k + 1) * stride];
+                dst.copy_from_slice(&old_state[old_k * stride..(old_k + 1) * stride]);
+                if old_first_smaller != (a < b) {
+                    self.laws[li as usize].swap_state(dst);
+                }
+            }
+        }
+    }
+
+    /// Takes over the contact histories (tangential and rolling springs) of `source`,
+    /// a simulation with the same particle types and contact laws: every pair whose two
+    /// particles copy a pair of `source` gets that pair's history, where `origin[id]`
+    /// is the id in `source` of the particle that particle `id` copies. A bed tiled from
+    /// a settled one then starts settled, instead of relaxing from unloaded springs.
+    /// Forces are recomputed.
+    ///
+    /// ```
+    /// use dem_core::{EffectRegistry, Scene, Simulation};
+    /// // Two touching beads sliding past each other: the tangential spring loads.
+    /// let scene = Scene::from_toml(r#"
+    ///     gravity = [0.0, 0.0, 0.0]
+    ///     [domain]
+    ///     lo = [-0.01, -0.01, -0.01]
+    ///     hi = [0.01, 0.01, 0.01]
+    ///     [[material]]
+    ///     name = "glass"
+    ///     youngs_modulus = 4.8e10
+    ///     poisson = 0.2
+    ///     density = 2800.0
+    ///     [[particle_type]]
+    ///     name = "bead"
+    ///     material = "glass"
+    ///     [[interaction]]
+    ///     materials = ["glass", "glass"]
+    ///     restitution = 0.5
+    ///     static_friction = 0.5
+    ///     [[particles]]
+    ///     kind = "list"
+    ///     type = "bead"
+    ///     radius = 0.001
+    ///     positions = [[0.0, 0.0, 0.0], [0.0019999, 0.0, 0.0]]
+    ///     velocities = [[0.0, 0.001, 0.0], [0.0, -0.001, 0.0]]
+    /// "#).unwrap();
+    /// let registry = EffectRegistry::with_core();
+    /// let mut source = Simulation::from_scene(&scene, &registry).unwrap();
+    /// source.run_steps(20).unwrap();
+    /// let fresh = Simulation::from_scene(&scene, &registry).unwrap();
+    /// let mut copy = Simulation::from_scene(&scene, &registry).unwrap();
+    /// copy.adopt_contact_history(&source, &[0, 1]).unwrap();
+    /// // Same overlap, but the copy's contact also stores the source's loaded spring.
+    /// let elastic = |s: &Simulation| s.energy().contact_elastic;
+    /// assert!(elastic(&copy) > elastic(&fresh) && elastic(&fresh) > 0.0);
+    /// assert!(copy.adopt_contact_history(&source, &[0]).is_err(), "one origin per particle");
+    /// ```
+    pub fn adopt_contact_history(&mut self, source: &Simulation, origin: &[ParticleId]) -> Result<(), ConfigError> {
+        if source.stride != self.stride || source.ntypes != self.ntypes {
+            return Err(ConfigError::invalid(
+                "source",
+                format!("{} history slots, {} particle types", source.stride, source.ntypes),
+                format!("a simulation with the same particle types and laws ({} slots, {} types)", self.stride, self.ntypes),
+            ));
+        }
+        let ids = self.index_by_id.len();
+        if origin.len() != ids || origin.iter().any(|&o| source.index_of(o).is_none()) {
+            return Err(ConfigError::invalid(
+                "origin",
+                format!("{} entries", origin.len()),
+                format!("one id of a particle of the source per particle id of this simulation ({ids})"),
+            ));
+        }
+        let saved = source.histories_by_id();
+        self.carry_histories(&saved, &source.state, |id| origin[id as usize]);
+        self.reset_pair_buffers();
+        let pool = self.pool.clone();
+        pool.install(|| self.compute_forces(false));
+        self.next_far = None;
+        Ok(())
+    }
+
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
@@ -514,8 +609,10 @@ impl Simulation {
 
     /// Contact forces of every pair, summed per particle. With `account` the dissipated
     /// energy is added to the budget; `zeroed`: the force and torque sums are already
-    /// zero (the first half kick clears them).
-    fn pair_forces(&mut self, account: bool, zeroed: bool) {
+    /// zero (the first half kick clears them); `drift = Some((dt / 2, dt))`: the first
+    /// half kick and drift are done inside the pair loop, block by block
+    /// ([`PairContext::run`]; only when the last kick found that no list build is due).
+    fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>) {
         let n = self.particles.len();
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
@@ -553,25 +650,16 @@ impl Simulation {
             dt: *dt,
             reach: search.reach,
         };
-        if !zeroed {
-            p.force.par_iter_mut().for_each(|f| *f = Vec3::zeros());
-            p.torque.par_iter_mut().for_each(|t| *t = Vec3::zeros());
+        if drift.is_none() {
+            if !zeroed {
+                p.force.par_iter_mut().for_each(|f| *f = Vec3::zeros());
+                p.torque.par_iter_mut().for_each(|t| *t = Vec3::zeros());
+            }
+            p.coordination.par_iter_mut().for_each(|c| *c = 0);
         }
-        p.coordination.par_iter_mut().for_each(|c| *c = 0);
-        let bodies = Bodies {
-            pos: &p.pos,
-            vel: &p.vel,
-            omega: &p.omega,
-            vel_pred,
-            omega_pred,
-            radius: &p.radius,
-            kind: &p.kind,
-            inv_mass: &p.inv_mass,
-            inv_inertia: &p.inv_inertia,
-        };
+        let arrays = Arrays::new(p, vel_pred, omega_pred);
         let pairs = PairData { base: 0, touch, state, force: pair_force, consts: pair_consts };
-        let sums = Sink { base: 0, force: &mut p.force, torque: &mut p.torque, coordination: &mut p.coordination };
-        let (dl, fl) = ctx.run(&bodies, pairs, sums);
+        let (dl, fl) = ctx.run(&arrays, pairs, drift);
         if account {
             self.damping_loss += dl;
             self.friction_loss += fl;
@@ -583,13 +671,13 @@ impl Simulation {
     /// remain get their histories back, so that set-up does not load them.
     fn compute_forces(&mut self, account: bool) {
         let kept = self.state.clone();
-        self.pair_forces(account, false);
+        self.pair_forces(account, false, None);
         let stride = self.stride;
         for (k, _) in self.touch.iter().enumerate().filter(|(_, t)| **t != 0) {
             self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
         }
         self.provider_forces();
-        self.gather(None);
+        self.gather(false);
     }
 
     /// Forces of the providers (walls, bonds), added straight onto the contact sums.
@@ -611,31 +699,37 @@ impl Simulation {
         self.particles.torque = torque;
     }
 
-    /// Adds gravity to the force sums (contacts and providers); with `kick =
-    /// Some(dt / 2)` it also applies the second half kick and returns the first particle
-    /// (dense index) whose state is unstable.
-    fn gather(&mut self, kick: Option<f64>) -> Option<usize> {
+    /// Adds gravity to the force sums (contacts and providers); with `kick` it also
+    /// applies the second half kick and returns the first particle (dense index) whose
+    /// state is unstable. Either way it predicts whether the next drift uses up the skin
+    /// (`next_far`).
+    fn gather(&mut self, kick: bool) -> Option<usize> {
         let g = self.gravity;
         let (dt, domain) = (self.dt, &self.domain);
+        let limit = 0.25 * self.search.skin * self.search.skin;
+        let reference = &self.search.ref_pos;
+        let complete = reference.len() == self.particles.len();
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia, radius, pos) = (&p.mass, &p.inv_mass, &p.inv_inertia, &p.radius, &p.pos);
-        let bad: Vec<Option<usize>> = p
-            .force
-            .par_chunks_mut(BLOCK)
-            .zip(p.torque.par_chunks(BLOCK))
-            .zip(p.vel.par_chunks_mut(BLOCK))
-            .zip(p.omega.par_chunks_mut(BLOCK))
-            .enumerate()
-            .map(|(b, (((fs, ts), vs), ws))| {
-                let rows = b * BLOCK..b * BLOCK + fs.len();
-                let (mass, inv_mass, inv_inertia) = (&mass[rows.clone()], &inv_mass[rows.clone()], &inv_inertia[rows.clone()]);
-                let (radius, pos) = (&radius[rows.clone()], &pos[rows]);
-                Kick { force: fs, torque: ts, vel: vs, omega: ws, mass, inv_mass, inv_inertia, radius, pos }
-                    .run(g, kick, dt, domain)
-                    .map(|o| b * BLOCK + o)
-            })
-            .collect();
-        bad.into_iter().flatten().next()
+        let reports: Vec<KickReport> =
+            p.force
+                .par_chunks_mut(BLOCK)
+                .zip(p.torque.par_chunks(BLOCK))
+                .zip(p.vel.par_chunks_mut(BLOCK))
+                .zip(p.omega.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(|(b, (((fs, ts), vs), ws))| {
+                    let rows = b * BLOCK..b * BLOCK + fs.len();
+                    let reference = if complete { &reference[rows.clone()] } else { &[][..] };
+                    let (mass, inv_mass, inv_inertia) = (&mass[rows.clone()], &inv_mass[rows.clone()], &inv_inertia[rows.clone()]);
+                    let (radius, pos) = (&radius[rows.clone()], &pos[rows]);
+                    let report = Kick { force: fs, torque: ts, vel: vs, omega: ws, mass, inv_mass, inv_inertia, radius, pos, reference }
+                        .run(g, 0.5 * dt, kick, dt, limit, domain);
+                    KickReport { first_bad: report.first_bad.map(|o| b * BLOCK + o), ..report }
+                })
+                .collect();
+        self.next_far = Some(reports.iter().any(|r| r.next_far));
+        reports.iter().find_map(|r| r.first_bad)
     }
 
     /// Advances one time step.
@@ -658,6 +752,18 @@ impl Simulation {
     fn step_inner(&mut self) -> Result<(), RunError> {
         let t0 = Instant::now();
         let (dt, half) = (self.dt, 0.5 * self.dt);
+        let n = self.particles.len();
+        self.vel_pred.resize(n, Vec3::zeros());
+        self.omega_pred.resize(n, Vec3::zeros());
+        // The last kick predicted whether this drift uses up the skin. When it does not,
+        // the drift runs block by block inside the pair loop, on particles still in the
+        // caches (the same operations on the same numbers).
+        if self.next_far.take() == Some(false) {
+            self.pair_forces(true, true, Some((half, dt)));
+            let t3 = Instant::now();
+            self.timings.pairs += (t3 - t0).as_secs_f64();
+            return self.finish_step(t3);
+        }
         // First half kick and drift, checking on the way whether the skin is used up.
         let moved_far = {
             let p = &mut self.particles;
@@ -665,9 +771,6 @@ impl Simulation {
             let reference = &self.search.ref_pos;
             let limit = 0.25 * self.search.skin * self.search.skin;
             let complete = reference.len() == p.pos.len();
-            let n = p.pos.len();
-            self.vel_pred.resize(n, Vec3::zeros());
-            self.omega_pred.resize(n, Vec3::zeros());
             let far: Vec<bool> = p
                 .pos
                 .par_chunks_mut(BLOCK)
@@ -699,21 +802,30 @@ impl Simulation {
                 .collect();
             far.into_iter().any(|x| x)
         };
+        self.timings.separate_drifts += 1;
         let t1 = Instant::now();
         if moved_far {
             self.rebuild()?;
         }
         let t2 = Instant::now();
-        self.pair_forces(true, true);
+        self.pair_forces(true, true, None);
         let t3 = Instant::now();
-        self.provider_forces();
-        let t4 = Instant::now();
-        let bad = self.gather(Some(half));
-        let t5 = Instant::now();
         let tm = &mut self.timings;
         tm.kick_drift += (t1 - t0).as_secs_f64();
         tm.neighbour += (t2 - t1).as_secs_f64();
         tm.pairs += (t3 - t2).as_secs_f64();
+        self.finish_step(t3)
+    }
+
+    /// The rest of a step after the pair loop (which ended at `t3`): providers, the
+    /// second half kick, the clock and the providers' `after_step`.
+    fn finish_step(&mut self, t3: Instant) -> Result<(), RunError> {
+        let dt = self.dt;
+        self.provider_forces();
+        let t4 = Instant::now();
+        let bad = self.gather(true);
+        let t5 = Instant::now();
+        let tm = &mut self.timings;
         tm.providers += (t4 - t3).as_secs_f64();
         tm.kick_check += (t5 - t4).as_secs_f64();
         tm.steps += 1;
@@ -1015,6 +1127,7 @@ impl Simulation {
         }
         self.vel_pred.clear();
         self.omega_pred.clear();
+        self.next_far = None;
         self.time = c.time;
         self.step = c.step;
         self.dt = c.dt;
@@ -1122,18 +1235,24 @@ pub struct RunSummary {
 /// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepTimings {
-    /// First half kick, drift and the skin check [s].
+    /// First half kick, drift and the skin check, in steps that need them in a pass of
+    /// their own (a list build is due, or the state was changed between steps) [s].
     pub kick_drift: f64,
     /// Neighbour-list rebuilds (cell sort, list, history carry-over, schedule) [s].
     pub neighbour: f64,
-    /// Contact forces: the pair loop [s].
+    /// Contact forces: the pair loop, with the first half kick and drift of the steps
+    /// that do them block by block inside it (most steps) [s].
     pub pairs: f64,
     /// Force providers (walls, bonds, ...) [s].
     pub providers: f64,
-    /// Gravity, second half kick and the stability check [s].
+    /// Gravity, second half kick, the stability check and the prediction of the next
+    /// skin check [s].
     pub kick_check: f64,
     /// Steps timed.
     pub steps: u64,
+    /// Of these, the steps whose first half kick and drift ran in a pass of their own.
+    #[serde(default)]
+    pub separate_drifts: u64,
 }
 
 impl StepTimings {
@@ -1160,7 +1279,7 @@ impl std::fmt::Display for StepTimings {
             ("kick+drift", self.kick_drift),
             ("kick+check", self.kick_check),
         ];
-        write!(f, "{:.3} s in {} steps:", self.total(), self.steps)?;
+        write!(f, "{:.3} s in {} steps ({} with a separate drift):", self.total(), self.steps, self.separate_drifts)?;
         for (name, t) in parts {
             write!(f, " {name} {:.1} %", 100.0 * t / total)?;
         }
