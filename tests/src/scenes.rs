@@ -1,6 +1,6 @@
 //! Small scenes for the verification tests, and a recorder for two-body impacts.
 
-use crate::analytic::Mat;
+use crate::analytic::{G, GLASS, Mat};
 use dem_core::scene::{ContactSettings, OutputSettings, ParticleSource, RunSettings};
 use dem_core::{Domain, EffectRegistry, Interaction, LawSpec, ParticleType, Scene, Simulation, Vec3};
 
@@ -236,4 +236,35 @@ pub fn run_impact(sim: &mut Simulation, max_steps: u64) -> ImpactRecord {
         }
     }
     panic!("no complete impact within {max_steps} steps (onset {:e} s, max overlap {:e} m)", rec.onset, rec.max_overlap);
+}
+
+/// 64 glass spheres (R = 1 mm) on and above a frozen 8 x 8 layer, periodic in x and
+/// y, with friction, damping and EPSD2 rolling (so contacts carry tangential and rolling
+/// history), under gravity.
+pub fn periodic_pile() -> Scene {
+    let mut rng = dem_core::rng::SplitMix64::new(11);
+    let (r, s) = (1e-3, 2e-3);
+    let floor: Vec<[f64; 3]> = (0..64).map(|k| [((k % 8) as f64 + 0.5) * s, ((k / 8) as f64 + 0.5) * s, 0.0]).collect();
+    let mut positions = Vec::new();
+    let mut velocities = Vec::new();
+    // Bottom layer: resting in the pockets between four floor spheres with an overlap of
+    // 3 nm (about the static overlap under gravity); three more layers 2.1 mm apart above them fall on it.
+    let z0 = ((2.0 * r - 3e-9f64).powi(2) - 2.0 * (s / 2.0).powi(2)).sqrt();
+    for k in 0..64 {
+        let (ix, iy, iz) = (k % 4, (k / 4) % 4, k / 16);
+        positions.push([(ix as f64 * 2.0 + 1.0) * s, (iy as f64 * 2.0 + 1.0) * s, z0 + iz as f64 * 2.1e-3]);
+        // The bottom layer creeps (tangential and rolling history), the others are thrown down.
+        let (lateral, down) = if iz == 0 { (1e-3, 0.0) } else { (0.05, -0.5) };
+        velocities.push([rng.range(-lateral, lateral), rng.range(-lateral, lateral), down]);
+    }
+    SceneBuilder::new()
+        .material(&GLASS)
+        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.05)
+        .law(LawSpec::with_rolling("epsd2"))
+        .gravity([0.0, 0.0, -G])
+        .domain([0.0, 0.0, -0.002], [8.0 * s, 8.0 * s, 0.05], [true, true, false])
+        .skin(2e-5)
+        .list("glass", r, floor, Vec::new(), true)
+        .list("glass", r, positions, velocities, false)
+        .build()
 }

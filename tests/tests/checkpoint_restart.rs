@@ -1,7 +1,6 @@
 //! Checkpoint and restart: a run resumed from a checkpoint continues bit-identically.
 
-use dem_core::rng::SplitMix64;
-use dem_core::{LawSpec, RunError, Scene, Simulation};
+use dem_core::{RunError, Simulation};
 use std::path::PathBuf;
 use tests::*;
 
@@ -10,37 +9,6 @@ fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-/// 64 glass spheres (R = 1 mm) on and above a frozen 8 x 8 layer, periodic in x and
-/// y, with friction, damping and EPSD2 rolling (so contacts carry tangential and rolling
-/// history), under gravity.
-fn pile_scene() -> Scene {
-    let mut rng = SplitMix64::new(11);
-    let (r, s) = (1e-3, 2e-3);
-    let floor: Vec<[f64; 3]> = (0..64).map(|k| [((k % 8) as f64 + 0.5) * s, ((k / 8) as f64 + 0.5) * s, 0.0]).collect();
-    let mut positions = Vec::new();
-    let mut velocities = Vec::new();
-    // Bottom layer: resting in the pockets between four floor spheres with an overlap of
-    // 3 nm (about the static overlap under gravity); three more layers 2.1 mm apart above them fall on it.
-    let z0 = ((2.0 * r - 3e-9f64).powi(2) - 2.0 * (s / 2.0).powi(2)).sqrt();
-    for k in 0..64 {
-        let (ix, iy, iz) = (k % 4, (k / 4) % 4, k / 16);
-        positions.push([(ix as f64 * 2.0 + 1.0) * s, (iy as f64 * 2.0 + 1.0) * s, z0 + iz as f64 * 2.1e-3]);
-        // The bottom layer creeps (tangential and rolling history), the others are thrown down.
-        let (lateral, down) = if iz == 0 { (1e-3, 0.0) } else { (0.05, -0.5) };
-        velocities.push([rng.range(-lateral, lateral), rng.range(-lateral, lateral), down]);
-    }
-    SceneBuilder::new()
-        .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.05)
-        .law(LawSpec::with_rolling("epsd2"))
-        .gravity([0.0, 0.0, -G])
-        .domain([0.0, 0.0, -0.002], [8.0 * s, 8.0 * s, 0.05], [true, true, false])
-        .skin(2e-5)
-        .list("glass", r, floor, Vec::new(), true)
-        .list("glass", r, positions, velocities, false)
-        .build()
 }
 
 fn state_bits(sim: &Simulation) -> Vec<Vec<u64>> {
@@ -60,7 +28,7 @@ fn restart_from_checkpoint_is_bit_identical() {
     // budget, step count and time).
     let dir = scratch("restart");
     let path = dir.join("checkpoint.json");
-    let scene = pile_scene();
+    let scene = periodic_pile();
     let mut a = simulation(&scene);
     // N: the first multiple of 50 steps past 500 with at least 40 contacts (the upper
     // layers landing on the bottom one).
@@ -91,7 +59,7 @@ fn restart_from_checkpoint_is_bit_identical() {
 fn checkpoint_of_another_scene_is_rejected() {
     let dir = scratch("other");
     let path = dir.join("checkpoint.json");
-    let scene = pile_scene();
+    let scene = periodic_pile();
     let mut a = simulation(&scene);
     a.run_steps(10).unwrap();
     a.save_checkpoint(&path).unwrap();
@@ -116,7 +84,7 @@ fn checkpoint_with_a_corrupt_pair_list_is_rejected() {
     // checked first, so an index beyond the particles is an error, not a crash.
     let dir = scratch("corrupt");
     let path = dir.join("checkpoint.json");
-    let scene = pile_scene();
+    let scene = periodic_pile();
     let mut a = simulation(&scene);
     a.run_steps(10).unwrap();
     a.save_checkpoint(&path).unwrap();

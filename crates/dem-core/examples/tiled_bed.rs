@@ -1,8 +1,9 @@
 //! Times steps of the settled bed tiled T x T times side by side (T = 7: about a
-//! million particles) at 1 and 2 threads, after `settled_bed` has cached the bed:
-//! `cargo run --release -p dem-core --example tiled_bed -- [tiles timed_steps]`.
+//! million particles), with its velocities and contact histories, against the bed
+//! itself (T = 1) on the same protocol, at 1 and 2 threads, after `settled_bed` has
+//! cached the bed: `cargo run --release -p dem-core --example tiled_bed -- [tiles timed_steps]`.
 
-use dem_core::bench_scenes::{settled_bed, tiled_bed};
+use dem_core::bench_scenes::{settled_bed, tiled_settled_bed};
 use dem_core::{EffectRegistry, Simulation};
 use std::time::Instant;
 
@@ -10,32 +11,39 @@ fn main() {
     let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("numbers")).collect();
     let (tiles, timed) = match args[..] {
         [a, b] => (a as u32, b),
-        [a] => (a as u32, 20),
-        _ => (7, 20),
+        [a] => (a as u32, 40),
+        _ => (7, 40),
     };
     let registry = EffectRegistry::with_core();
     let scene = settled_bed(27, 28, 1e-5);
     let mut base = Simulation::from_scene(&scene, &registry).unwrap();
     let cache = std::env::temp_dir().join("dem_bed_27_28_30000.json");
     base.restore_checkpoint(&cache).expect("run the settled_bed example first");
-    for threads in [1, 2] {
-        let mut tiled = tiled_bed(&base, tiles);
-        tiled.run.threads = threads;
-        tiled.run.dt = Some(2e-6);
-        let mut s = Simulation::from_scene(&tiled, &registry).unwrap();
-        s.run_steps(5).unwrap();
-        s.reset_timings();
-        let t = Instant::now();
-        s.run_steps(timed).unwrap();
-        let secs = t.elapsed().as_secs_f64();
-        let n = s.particles().len();
-        println!(
-            "{n} particles, threads {threads}: {:.3e} particle-steps/s ({:.0} ns per particle-step), {:.0} bytes/particle",
-            (timed * n as u64) as f64 / secs,
-            secs / (timed * n as u64) as f64 * 1e9,
-            s.bytes_per_particle()
-        );
-        let tm = s.timings();
-        println!("  time: {tm} ({:.0} ns per particle-step without rebuilds)", 1e9 * tm.per_particle_step(tm.total() - tm.neighbour, n));
+    base.set_dt(2e-6).unwrap();
+    for t in [1, tiles] {
+        for threads in [1, 2] {
+            let mut s = tiled_settled_bed(&base, t, threads);
+            s.run_steps(5).unwrap();
+            s.reset_timings();
+            // Chunks of 10 steps: the fastest is the figure least disturbed by other jobs
+            // on the machine; the median is printed beside it.
+            let mut chunks = Vec::new();
+            for _ in 0..timed.div_ceil(10) {
+                let clock = Instant::now();
+                s.run_steps(10).unwrap();
+                chunks.push(clock.elapsed().as_secs_f64() / 10.0);
+            }
+            chunks.sort_by(f64::total_cmp);
+            let n = s.particles().len() as f64;
+            let (best, median) = (chunks[0] / n, chunks[chunks.len() / 2] / n);
+            println!(
+                "{t} x {t} tiles, {n} particles, threads {threads}: {:.3e} particle-steps/s ({:.0} ns per particle-step; median {:.0} ns), {:.0} bytes/particle",
+                1.0 / best,
+                best * 1e9,
+                median * 1e9,
+                s.bytes_per_particle()
+            );
+            println!("  time: {}", s.timings());
+        }
     }
 }

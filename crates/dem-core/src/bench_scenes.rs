@@ -80,10 +80,34 @@ seed = 15485863
 }
 
 /// Copies of a settled periodic bed side by side: `tiles` x `tiles` copies of the
-/// particles of `sim` (which must have periodic x and y sides) in a box `tiles` times
-/// wider. Because the sides are periodic, the copies fit together as one settled bed
-/// (contact histories start from zero). 7 x 7 copies of the 20k bed give ~1 million.
+/// particles of `sim` (which must have periodic x and y sides), with their velocities,
+/// in a box `tiles` times wider. Because the sides are periodic, the copies fit
+/// together as one settled bed; contact histories start from zero (see
+/// [`tiled_settled_bed`] for a bed that keeps them). 7 x 7 copies of the 20k bed give
+/// about a million particles.
 pub fn tiled_bed(sim: &crate::Simulation, tiles: u32) -> Scene {
+    tiles_of(sim, tiles).0
+}
+
+/// [`tiled_bed`] as a simulation on `threads` threads at the time step of `sim`, with
+/// the angular velocities and the contact histories of `sim` as well, so that it starts
+/// as settled as `sim` (a tiled bed with unloaded springs takes thousands of steps to
+/// settle again, and runs slower meanwhile).
+pub fn tiled_settled_bed(sim: &crate::Simulation, tiles: u32, threads: usize) -> crate::Simulation {
+    let (mut scene, origin) = tiles_of(sim, tiles);
+    scene.run.threads = threads;
+    scene.run.dt = Some(sim.dt());
+    let mut tiled = crate::Simulation::from_scene(&scene, &crate::EffectRegistry::with_core()).expect("a tiled bed is valid");
+    for (id, &o) in origin.iter().enumerate() {
+        let i = sim.index_of(o).expect("origins are particles of the source");
+        tiled.set_angular_velocity(id as u64, sim.particles().omega[i]);
+    }
+    tiled.adopt_contact_history(sim, &origin).expect("same types and laws");
+    tiled
+}
+
+/// The tiled scene, and the id in `sim` of the particle each tiled particle copies.
+fn tiles_of(sim: &crate::Simulation, tiles: u32) -> (Scene, Vec<crate::ParticleId>) {
     use crate::scene::ParticleSource;
     let mut scene = sim.scene().clone();
     let d = *sim.domain();
@@ -92,9 +116,10 @@ pub fn tiled_bed(sim: &crate::Simulation, tiles: u32) -> Scene {
     scene.domain.hi[1] = d.lo[1] + ly * tiles as f64;
     let p = sim.particles();
     let mut sources = Vec::new();
+    let mut origin = Vec::new();
     for (t, ty) in scene.particle_types.iter().enumerate() {
         for frozen in [false, true] {
-            let mut positions = Vec::new();
+            let (mut positions, mut velocities) = (Vec::new(), Vec::new());
             let mut radius = 0.0;
             for i in 0..p.len() {
                 if p.kind[i] as usize != t || p.is_frozen(i) != frozen {
@@ -106,16 +131,18 @@ pub fn tiled_bed(sim: &crate::Simulation, tiles: u32) -> Scene {
                 for a in 0..tiles {
                     for b in 0..tiles {
                         positions.push([x.x + lx * a as f64, x.y + ly * b as f64, x.z]);
+                        velocities.push(crate::math::arr3(&p.vel[i]));
+                        origin.push(p.id[i]);
                     }
                 }
             }
             if !positions.is_empty() {
-                sources.push(ParticleSource::List { kind: ty.name.clone(), radius, positions, velocities: Vec::new(), frozen });
+                sources.push(ParticleSource::List { kind: ty.name.clone(), radius, positions, velocities, frozen });
             }
         }
     }
     scene.particles = sources;
-    scene
+    (scene, origin)
 }
 
 /// The settled 20k bed: settles it (30,000 steps at dt = 1e-5 s, as the LIGGGHTS
