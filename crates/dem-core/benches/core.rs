@@ -6,13 +6,13 @@
 //! cached under target/dem-bench-cache; `DEM_BENCH_1M=0` skips the 1M-particle case).
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
-use dem_core::bench_scenes::{settled_bed_cached, tiled_bed};
+use dem_core::bench_scenes::{settled_bed_cached, tiled_settled_bed};
 use dem_core::contact::batch::{ContactBatch, LANES, PairInput};
 use dem_core::contact::{ContactKinematics, ContactLaw, LawSpec};
 use dem_core::domain::Domain;
 use dem_core::neighbour::NeighbourSearch;
 use dem_core::rng::SplitMix64;
-use dem_core::{EffectRegistry, Interaction, Material, PairProperties, Simulation, Vec3};
+use dem_core::{EffectRegistry, Interaction, Material, PairProperties, Vec3};
 use std::hint::black_box;
 use std::path::PathBuf;
 
@@ -158,10 +158,8 @@ fn bed_steps(c: &mut Criterion) {
     if std::env::var("DEM_BENCH_1M").map_or(true, |v| v != "0") {
         let base = settled_bed_cached(&cache_dir(), 1);
         for threads in [1, 2] {
-            let mut scene = tiled_bed(&base, 7);
-            scene.run.threads = threads;
-            scene.run.dt = Some(2e-6);
-            let mut sim = Simulation::from_scene(&scene, &EffectRegistry::with_core()).unwrap();
+            // The 20k bed tiled 7 x 7, settled as it is (contact histories included).
+            let mut sim = tiled_settled_bed(&base, 7, threads);
             sim.run_steps(20).unwrap();
             g.throughput(Throughput::Elements(sim.particles().len() as u64));
             g.bench_function(format!("1M_threads_{threads}"), |b| b.iter(|| sim.step().unwrap()));
