@@ -482,9 +482,6 @@ impl Simulation {
         Ok(())
     }
 
-    /// Sizes the per-pair buffers for the current list. Pairs that carry history count
-    /// as touching until their next evaluation, so that a contact which ended while
-    /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
     /// Every pair of the list with a history: (smaller id, larger id) -> (whether the
     /// pair's first particle has the smaller id, pair index).
     fn histories_by_id(&self) -> HashMap<(ParticleId, ParticleId), (bool, usize)> {
@@ -599,6 +596,9 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sizes the per-pair buffers for the current list. Pairs that carry history count
+    /// as touching until their next evaluation, so that a contact which ended while
+    /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
