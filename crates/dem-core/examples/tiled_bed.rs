@@ -27,8 +27,10 @@ fn main() {
             s.reset_timings();
             // Chunks of 10 steps: the fastest is the figure least disturbed by other jobs
             // on the machine; the median is printed beside it.
+            // (Ten times as many steps for the small bed, which takes 1/49 of the time.)
+            let steps = if t == 1 { 10 * timed } else { timed };
             let mut chunks = Vec::new();
-            for _ in 0..timed.div_ceil(10) {
+            for _ in 0..steps.div_ceil(10) {
                 let clock = Instant::now();
                 s.run_steps(10).unwrap();
                 chunks.push(clock.elapsed().as_secs_f64() / 10.0);
