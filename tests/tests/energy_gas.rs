@@ -91,7 +91,8 @@ fn set_up_leaves_the_springs_unloaded() {
     // other at 0.2 m/s, elastic (e = 1: no dashpots), frictional: building the
     // simulation computes the first forces, but must not load the tangential spring, so
     // the stored elastic energy is the Hertz normal spring's alone, (8/15) E* sqrt(R*)
-    // delta^(5/2) (Johnson 1985, eq. 4.22 integrated). A spring loaded by one step
+    // delta^(5/2): the integral of the Hertz force (4/3) E* sqrt(R*) delta^(3/2)
+    // (physics reference, sec. 1.2; Johnson 1985, ch. 4). A spring loaded by one step
     // (0.2 m/s x 1e-7 s = 20 nm, below the Coulomb limit) would add 6.7 %.
     let (r, delta) = (1e-3, 1e-7);
     let sim = SceneBuilder::new()

@@ -592,7 +592,6 @@ impl Simulation {
         self.reset_pair_buffers();
         let pool = self.pool.clone();
         pool.install(|| self.compute_forces(false));
-        self.next_far = None;
         Ok(())
     }
 
