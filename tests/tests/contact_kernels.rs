@@ -420,6 +420,7 @@ fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6]
         if !load.active {
             continue;
         }
+        prop_assert_eq!(batch.sliding[l], load.sliding, "lane {}: sliding", l);
         let f = kin.normal * load.normal_force() + load.tangential;
         let nxt = kin.normal.cross(&load.tangential);
         let (ti, tj) = (load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);

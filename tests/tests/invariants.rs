@@ -133,7 +133,8 @@ proptest! {
     /// magnitudes (velocity Verlet conserves both exactly when every step's forces balance,
     /// which the common contact point c_i + c_j = |x_i - x_j| and couple torques make
     /// exact; only round-off over 300 steps remains); |F_t| <= mu |F_n| at every contact
-    /// (1e-12 relative for the reconstruction of F_t and F_n from the pair force).
+    /// (1e-12 relative for the reconstruction of F_t and F_n); the forces `contacts()`
+    /// evaluates again sum, per particle, to the force sums the step applied (1e-12).
     #[test]
     fn cluster_invariants(c in cluster()) {
         let order: Vec<usize> = (0..c.n).collect();
@@ -154,6 +155,16 @@ proptest! {
             let t_sum: Vec3 = (0..p.len()).map(|i| p.torque[i] + p.pos[i].cross(&p.force[i])).sum();
             prop_assert!(f_sum.norm() <= 1e-12 * f_scale, "step {}: sum F = {:?} (scale {:e})", step, f_sum, f_scale);
             prop_assert!(t_sum.norm() <= 1e-12 * t_scale, "step {}: sum tau + x x F = {:?} (scale {:e})", step, t_sum, t_scale);
+            // `contacts()` evaluates each force again (none is stored): the particles'
+            // sums of them are the force sums the step applied, to rounding.
+            let mut sums = vec![Vec3::zeros(); p.len()];
+            for k in &contacts {
+                sums[k.index_i] += k.normal_force + k.tangential_force;
+                sums[k.index_j] -= k.normal_force + k.tangential_force;
+            }
+            for (i, (s, f)) in sums.iter().zip(&p.force).enumerate() {
+                prop_assert!((s - f).norm() <= 1e-12 * f_scale, "step {}: particle {}: contacts sum to {:?}, the step applied {:?}", step, i, s, f);
+            }
             for k in &contacts {
                 let (fn_, ft) = (k.normal_force.norm(), k.tangential_force.norm());
                 prop_assert!(

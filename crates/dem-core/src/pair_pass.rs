@@ -10,8 +10,8 @@
 //! "far" pairs that reach beyond (periodic wrap-around, very large particles). Every
 //! particle gets its even block's pairs before its odd block's, whatever the number of
 //! threads, so the sums are bit-identical for any thread count, with no per-pair
-//! results to gather in a second pass (only each pair's force is kept, for
-//! `Simulation::contacts`).
+//! results to gather in a second pass. Nor is any pair's force kept: storing it cost
+//! 6 % of a million-particle step (`Simulation::contacts` evaluates it again when asked).
 //!
 //! Contacts of the core law are evaluated [`LANES`] at a time through
 //! [`ContactBatch`]; any other law goes through its effect list pair by pair.
@@ -208,12 +208,11 @@ impl Sink<'_> {
 /// The per-pair arrays of a range of pairs starting at pair `base`.
 pub(crate) struct PairData<'a> {
     pub base: usize,
-    /// 1 if the pair was in contact at its last evaluation.
+    /// 0 if the pair was apart at its last evaluation, 1 if in contact, 2 if in contact
+    /// and sliding ([`ContactLoad::sliding`](crate::contact::ContactLoad::sliding)).
     pub touch: &'a mut [u8],
     /// Contact history, `stride` slots per pair.
     pub state: &'a mut [f64],
-    /// Force on i of the last evaluation (valid where `touch` is 1).
-    pub force: &'a mut [Vec3],
     /// Effective radius and mass of each pair ([`pair_constants`]).
     pub consts: &'a [[f64; 2]],
 }
@@ -348,7 +347,7 @@ impl PairContext<'_> {
     /// its odd block's), so the result is the same for any thread count. Each even block
     /// b drifts blocks b and b + 1, the particles its pairs read.
     pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> (f64, f64) {
-        let PairData { touch, state, force: pair_force, consts, .. } = pairs;
+        let PairData { touch, state, consts, .. } = pairs;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
         let nb = self.schedule.blocks();
@@ -373,16 +372,15 @@ impl PairContext<'_> {
         // Each block's pair arrays (disjoint), split up front; the task of the block takes
         // them (the lock is never contended).
         let mut blocks = Vec::with_capacity(nb);
-        let (mut t, mut s, mut pf) = (&mut touch[..], &mut state[..], &mut pair_force[..]);
+        let (mut t, mut s) = (&mut touch[..], &mut state[..]);
         for b in 0..nb {
             let (r0, r1) = (starts[b] as usize, starts[b + 1] as usize);
             let len = (offsets[r1] - offsets[r0]) as usize;
             let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
             let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
-            let (p0, p1) = std::mem::take(&mut pf).split_at_mut(len);
-            (t, s, pf) = (t1, s1, p1);
+            (t, s) = (t1, s1);
             let consts = &consts[offsets[r0] as usize..offsets[r1] as usize];
-            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, force: p0, consts }, (0.0, 0.0))));
+            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, consts }, (0.0, 0.0))));
         }
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
@@ -453,7 +451,7 @@ impl PairContext<'_> {
         drop(blocks.drain(..));
         if !self.schedule.far_rows.is_empty() {
             let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
-            let mut data = PairData { base: 0, touch, state, force: pair_force, consts };
+            let mut data = PairData { base: 0, touch, state, consts };
             // SAFETY: every task is done; these are the only views.
             let (bodies, mut sink) = unsafe { (arrays.bodies(0, n), arrays.sink(0, n)) };
             let (dl, fl) = match uniform {
@@ -575,7 +573,7 @@ impl PairContext<'_> {
         let scalars = [p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
         assert!(bodies.iter().chain(&scalars).all(|&len| len == n));
         let npairs = data.touch.len();
-        assert!(data.state.len() == npairs * SLOTS && data.force.len() == npairs && data.consts.len() == npairs);
+        assert!(data.state.len() == npairs * SLOTS && data.consts.len() == npairs);
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
         let constant_torque = self.rolling == BatchRolling::ConstantTorque;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
@@ -625,7 +623,7 @@ impl PairContext<'_> {
                 // Contacts that ended are packed too (a test here became a branch on the
                 // distance, mispredicted as often as the contact test).
                 ended[e] = lk as u32;
-                e += usize::from(touch & u8::from(!touching) & u8::from(near));
+                e += usize::from((touch != 0) & !touching & near);
             }
             // Apart: the contacts that ended drop their history (rare).
             for &lk in &ended[..e] {
@@ -703,8 +701,7 @@ impl PairContext<'_> {
             let f = v(&b.force);
             // SAFETY: i and j are the pair's particles, both in this block's sink.
             unsafe { sink.add_unchecked(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j)) };
-            *touch = 1;
-            unsafe { *data.force.get_unchecked_mut(lk) = f };
+            *touch = 1 + b.sliding[l] as u8;
             losses.0 += b.damping_loss[l];
             losses.1 += b.friction_loss[l];
         }
@@ -828,8 +825,7 @@ impl PairContext<'_> {
                 let f = kin.normal * load.normal_force() + load.tangential;
                 let nxt = kin.normal.cross(&load.tangential);
                 sink.add(i, j, f, load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
-                data.touch[lk] = 1;
-                data.force[lk] = f;
+                data.touch[lk] = 1 + load.sliding as u8;
                 losses.0 += load.damping_loss;
                 losses.1 += load.friction_loss;
             }
@@ -861,8 +857,7 @@ impl PairContext<'_> {
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
             let f = v(&b.force);
             sink.add(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j));
-            data.touch[lk] = 1;
-            data.force[lk] = f;
+            data.touch[lk] = 1 + b.sliding[l] as u8;
             losses.0 += b.damping_loss[l];
             losses.1 += b.friction_loss[l];
         }

@@ -113,7 +113,6 @@ pub struct Simulation {
     search: NeighbourSearch,
     state: Vec<f64>,
     touch: Vec<u8>,
-    pair_force: Vec<Vec3>,
     /// Effective radius and mass of every pair, set at list builds.
     pair_consts: Vec<[f64; 2]>,
     schedule: Schedule,
@@ -262,7 +261,6 @@ impl Simulation {
             search: NeighbourSearch::new(skin, reach),
             state: Vec::new(),
             touch: Vec::new(),
-            pair_force: Vec::new(),
             pair_consts: Vec::new(),
             schedule: Schedule::default(),
             batch,
@@ -601,7 +599,6 @@ impl Simulation {
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
-        self.pair_force = vec![Vec3::zeros(); npairs];
         self.pair_consts = pair_constants(&self.search.list, &self.particles.radius, &self.particles.inv_mass);
         self.schedule = Schedule::new(&self.search.list);
     }
@@ -611,7 +608,9 @@ impl Simulation {
     /// zero (the first half kick clears them); `drift = Some((dt / 2, dt))`: the first
     /// half kick and drift are done inside the pair loop, block by block
     /// ([`PairContext::run`]; only when the last kick found that no list build is due).
-    fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>) {
+    /// Without `advance` the springs do not advance (a step of length zero): the
+    /// forces of the stored histories, as at set-up.
+    fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>, advance: bool) {
         let n = self.particles.len();
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
@@ -627,7 +626,6 @@ impl Simulation {
             stride,
             state,
             touch,
-            pair_force,
             pair_consts,
             domain,
             dt,
@@ -646,7 +644,7 @@ impl Simulation {
             ntypes: *ntypes,
             stride: *stride,
             periodic: domain.any_periodic(),
-            dt: *dt,
+            dt: if advance { *dt } else { 0.0 },
             reach: search.reach,
         };
         if drift.is_none() {
@@ -657,7 +655,7 @@ impl Simulation {
             p.coordination.par_iter_mut().for_each(|c| *c = 0);
         }
         let arrays = Arrays::new(p, vel_pred, omega_pred);
-        let pairs = PairData { base: 0, touch, state, force: pair_force, consts: pair_consts };
+        let pairs = PairData { base: 0, touch, state, consts: pair_consts };
         let (dl, fl) = ctx.run(&arrays, pairs, drift);
         if account {
             self.damping_loss += dl;
@@ -665,15 +663,18 @@ impl Simulation {
         }
     }
 
-    /// All forces at the current state, without moving anything (set-up, restarts).
-    /// Evaluating a law also advances its springs by one step; the contacts that
-    /// remain get their histories back, so that set-up does not load them.
+    /// All forces at the current state, without moving anything (set-up, restarts):
+    /// the springs get no increment, so set-up does not load them. A spring already
+    /// beyond the Coulomb cap is capped for the force but kept as it was (the contacts
+    /// that remain get their histories back); they are marked as sticking, so that
+    /// [`contacts`](Self::contacts) repeats this very evaluation.
     fn compute_forces(&mut self, account: bool) {
         let kept = self.state.clone();
-        self.pair_forces(account, false, None);
+        self.pair_forces(account, false, None, false);
         let stride = self.stride;
-        for (k, _) in self.touch.iter().enumerate().filter(|(_, t)| **t != 0) {
+        for (k, t) in self.touch.iter_mut().enumerate().filter(|(_, t)| **t != 0) {
             self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
+            *t = 1;
         }
         self.provider_forces();
         self.gather(false);
@@ -758,7 +759,7 @@ impl Simulation {
         // the drift runs block by block inside the pair loop, on particles still in the
         // caches (the same operations on the same numbers).
         if self.next_far.take() == Some(false) {
-            self.pair_forces(true, true, Some((half, dt)));
+            self.pair_forces(true, true, Some((half, dt)), true);
             let t3 = Instant::now();
             self.timings.pairs += (t3 - t0).as_secs_f64();
             return self.finish_step(t3);
@@ -807,7 +808,7 @@ impl Simulation {
             self.rebuild()?;
         }
         let t2 = Instant::now();
-        self.pair_forces(true, true, None);
+        self.pair_forces(true, true, None, true);
         let t3 = Instant::now();
         let tm = &mut self.timings;
         tm.kick_drift += (t1 - t0).as_secs_f64();
@@ -897,10 +898,14 @@ impl Simulation {
         e
     }
 
-    /// Calls `f(i, j, law, kinematics, state)` for every touching pair of the last step.
+    /// Calls `f(i, j, law, kinematics, state)` for every touching pair of the last step,
+    /// with the kinematics that step's forces used: the predicted velocities, and for a
+    /// sliding contact no tangential velocity, so that its dashpot stays off and the
+    /// capped spring gives the force again.
     fn for_each_contact(&self, mut f: impl FnMut(usize, usize, &ContactLaw, &ContactKinematics, &[f64])) {
         let p = &self.particles;
         let list = &self.search.list;
+        let prediction = self.vel_pred.len() == p.len();
         for i in 0..p.len() {
             for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
                 if self.touch[k] == 0 {
@@ -912,7 +917,7 @@ impl Simulation {
                 let dist = d.norm();
                 let m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j]);
                 let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
-                let kin = ContactKinematics::between(
+                let mut kin = ContactKinematics::between(
                     d,
                     dist,
                     p.radius[i],
@@ -925,39 +930,47 @@ impl Simulation {
                     &p.omega[j],
                     self.dt,
                 );
+                if prediction {
+                    kin = kin.with_prediction([&self.vel_pred[i], &self.vel_pred[j], &self.omega_pred[i], &self.omega_pred[j]]);
+                }
+                if self.touch[k] == 2 {
+                    kin.v_t_pred = Vec3::zeros();
+                }
                 let law = self.law(p.kind[i], p.kind[j]).expect("law exists");
                 f(i, j, law, &kin, &self.state[k * self.stride..k * self.stride + law.state_len()]);
             }
         }
     }
 
-    /// The touching contacts of the last step.
+    /// The touching contacts of the last step, with their forces.
+    ///
+    /// The pair loop keeps no per-pair force (storing it cost 6 % of a
+    /// million-particle step), so each force is evaluated again here, as LIGGGHTS's
+    /// `compute pair/gran/local` does: at the positions and predicted velocities of the
+    /// last force computation, with the spring histories it left and no spring
+    /// increment (dt = 0); a contact that slid is evaluated without its tangential
+    /// dashpot, which the Coulomb cap had switched off. That is the force the step
+    /// applied, to rounding: the per-particle sums of these forces equal the particles'
+    /// contact force sums (`tests/tests/invariants.rs`).
     pub fn contacts(&self) -> Vec<ContactRecord> {
-        let list = &self.search.list;
         let p = &self.particles;
         let mut out = Vec::new();
-        for i in 0..p.len() {
-            for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
-                if self.touch[k] == 0 {
-                    continue;
-                }
-                let j = list.neighbours[k] as usize;
-                let mut d = p.pos[i] - p.pos[j];
-                self.domain.minimum_image(&mut d);
-                let n = d / d.norm();
-                let f = self.pair_force[k];
-                let fn_ = n * n.dot(&f);
-                out.push(ContactRecord {
-                    i: p.id[i],
-                    j: p.id[j],
-                    index_i: i,
-                    index_j: j,
-                    normal: n,
-                    normal_force: fn_,
-                    tangential_force: f - fn_,
-                });
-            }
-        }
+        self.for_each_contact(|i, j, law, kin, state| {
+            let mut s = state.to_vec();
+            let mut k = *kin;
+            k.dt = 0.0;
+            let load = law.evaluate(&k, &mut s);
+            let fn_ = kin.normal * load.normal_force();
+            out.push(ContactRecord {
+                i: p.id[i],
+                j: p.id[j],
+                index_i: i,
+                index_j: j,
+                normal: kin.normal,
+                normal_force: fn_,
+                tangential_force: load.tangential,
+            });
+        });
         out
     }
 
@@ -1164,7 +1177,7 @@ impl Simulation {
     }
 
     /// Bytes of memory per particle held by the particle arrays, the pair list, the
-    /// contact history and the last force of each pair (measured from the current sizes).
+    /// contact history and the pair constants (measured from the current sizes).
     pub fn bytes_per_particle(&self) -> f64 {
         let n = self.particles.len().max(1) as f64;
         let pairs = self.search.list.len() as f64;
@@ -1175,8 +1188,7 @@ impl Simulation {
             + 4.0 /* offsets */
             + self.schedule.bytes_per_particle();
         let images = if self.search.list.images.is_empty() { 0.0 } else { 1.0 };
-        let per_pair =
-            4.0 /* neighbour */ + images + 1.0 /* touch */ + 24.0 /* pair force */ + 16.0 /* r_eff, m_eff */ + 8.0 * self.stride as f64;
+        let per_pair = 4.0 /* neighbour */ + images + 1.0 /* touch */ + 16.0 /* r_eff, m_eff */ + 8.0 * self.stride as f64;
         particle + per_pair * pairs / n
     }
 }

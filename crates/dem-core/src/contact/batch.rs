@@ -151,6 +151,9 @@ pub struct ContactBatch {
     /// Whether the lane is in contact (Hertz overlap > 0). Inactive lanes have their
     /// history zeroed and no force.
     pub active: [bool; LANES],
+    /// Whether the lane's tangential force sits on the Coulomb cap
+    /// ([`ContactLoad::sliding`](crate::contact::ContactLoad::sliding)).
+    pub sliding: [bool; LANES],
     /// Force on i (j receives the opposite) [N].
     pub force: Lanes3,
     /// Torque on i [N m].
@@ -406,6 +409,7 @@ impl ContactBatch {
             // law.rs (history reset) and the pair loop (force and torques on i and j).
             let keep = |x: f64| if active { x } else { 0.0 };
             self.active[l] = active;
+            self.sliding[l] = sliding;
             self.state_out[0][l] = keep(sx);
             self.state_out[1][l] = keep(sy);
             self.state_out[2][l] = keep(sz);

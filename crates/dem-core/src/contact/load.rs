@@ -26,6 +26,10 @@ pub struct ContactLoad {
     pub friction_load_override: Option<f64>,
     /// Tangential force on i [N].
     pub tangential: Vec3,
+    /// True when the tangential force sits on the Coulomb cap (the spring then carries
+    /// it all, with no dashpot), so a later evaluation of the same history can give the
+    /// same force (`Simulation::contacts`).
+    pub sliding: bool,
     /// Rolling and twisting couple on i [N m].
     pub rolling_torque: Vec3,
     /// Energy dissipated by viscous damping in this contact during this step [J].

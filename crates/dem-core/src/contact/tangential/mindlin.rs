@@ -75,6 +75,7 @@ impl ContactEffect for MindlinTangential {
             // Sliding: scale onto the Coulomb cone and let the spring carry it (no dashpot).
             f *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
             s = if stiffness > 0.0 { f * (-1.0 / stiffness) } else { Vec3::zeros() };
+            load.sliding = true;
         } else {
             load.damping_loss += damping * k.v_t_pred.norm_squared() * k.dt;
         }
