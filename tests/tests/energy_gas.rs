@@ -88,21 +88,26 @@ fn elastic_gas_conserves_mechanical_energy() {
 #[test]
 fn set_up_leaves_the_springs_unloaded() {
     // Two glass beads (R = 1 mm) created overlapping by 100 nm while sliding past each
-    // other at 0.2 m/s, elastic (e = 1: no dashpots), frictional: building the
-    // simulation computes the first forces, but must not load the tangential spring, so
-    // the stored elastic energy is the Hertz normal spring's alone, (8/15) E* sqrt(R*)
-    // delta^(5/2): the integral of the Hertz force (4/3) E* sqrt(R*) delta^(3/2)
-    // (physics reference, sec. 1.2; Johnson 1985, ch. 4). A spring loaded by one step
-    // (0.2 m/s x 1e-7 s = 20 nm, below the Coulomb limit) would add 6.7 %.
+    // other at 0.2 m/s, frictional: building the simulation computes the first forces,
+    // but must not load the tangential spring, so the stored elastic energy is the
+    // Hertz normal spring's alone, (8/15) E* sqrt(R*) delta^(5/2): the integral of the
+    // Hertz force (4/3) E* sqrt(R*) delta^(3/2) (physics reference, sec. 1.2; Johnson
+    // 1985, ch. 4). Elastic (e = 1), a spring loaded by one step (0.2 m/s x 1e-7 s =
+    // 20 nm, below the Coulomb limit) would add 6.7 %. Damped (e = 0.5), the tangential
+    // dashpot alone exceeds the Coulomb limit, so the first force slides; the budget
+    // must still book the spring as stored (empty), not the capped force over the
+    // stiffness (23 % more).
     let (r, delta) = (1e-3, 1e-7);
-    let sim = SceneBuilder::new()
-        .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 1.0, 0.5, 0.0)
-        .dt(1e-7)
-        .list("glass", r, vec![[0.0; 3], [2.0 * r - delta, 0.0, 0.0]], vec![[0.0, 0.1, 0.0], [0.0, -0.1, 0.0]], false)
-        .simulation();
-    let (e_star, r_star) = (e_eff(&GLASS, &GLASS), reduced(r, r));
-    let expected = 8.0 / 15.0 * e_star * r_star.sqrt() * delta.powf(2.5);
-    let stored = sim.energy().contact_elastic;
-    assert!(rel_err(stored, expected) < 1e-6, "stored {stored:e} J, Hertz normal spring {expected:e} J");
+    for restitution in [1.0, 0.5] {
+        let sim = SceneBuilder::new()
+            .material(&GLASS)
+            .interaction(&GLASS, &GLASS, restitution, 0.5, 0.0)
+            .dt(1e-7)
+            .list("glass", r, vec![[0.0; 3], [2.0 * r - delta, 0.0, 0.0]], vec![[0.0, 0.1, 0.0], [0.0, -0.1, 0.0]], false)
+            .simulation();
+        let (e_star, r_star) = (e_eff(&GLASS, &GLASS), reduced(r, r));
+        let expected = 8.0 / 15.0 * e_star * r_star.sqrt() * delta.powf(2.5);
+        let stored = sim.energy().contact_elastic;
+        assert!(rel_err(stored, expected) < 1e-6, "e = {restitution}: stored {stored:e} J, Hertz normal spring {expected:e} J");
+    }
 }

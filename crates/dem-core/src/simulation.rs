@@ -882,12 +882,14 @@ impl Simulation {
             e.kinetic_rotational += 0.5 * p.inertia(i) * p.omega[i].norm_squared();
             e.gravitational -= p.mass[i] * self.gravity.dot(&p.pos[i]);
         }
+        // The springs as stored (the histories the last step left), with the stiffness
+        // of the current overlap: an evaluation can cap a spring for its force, but the
+        // loss accounting (`friction_loss`) books the stored spring.
         self.for_each_contact(|_, _, law, kin, state| {
-            let mut s = state.to_vec();
             let mut k = *kin;
             k.dt = 0.0;
-            let load = law.evaluate(&k, &mut s);
-            e.contact_elastic += law.stored_energy(&k, &s, &load);
+            let load = law.evaluate(&k, &mut state.to_vec());
+            e.contact_elastic += law.stored_energy(&k, state, &load);
         });
         for prov in &self.providers {
             let pe = prov.energy();
