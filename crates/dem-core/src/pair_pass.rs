@@ -213,24 +213,15 @@ pub(crate) struct PairData<'a> {
     pub touch: &'a mut [u8],
     /// Contact history, `stride` slots per pair.
     pub state: &'a mut [f64],
-    /// Effective radius and mass of each pair ([`pair_constants`]).
-    pub consts: &'a [[f64; 2]],
 }
 
-/// The effective radius r_i r_j / (r_i + r_j) and mass 1 / (1/m_i + 1/m_j) of every pair
-/// of `list`, computed once per list build (radii and masses never change), in the same
-/// operations as [`ContactKinematics::between`] and the pair loop, so that both paths
-/// keep giving the same bits.
-pub(crate) fn pair_constants(list: &PairList, radius: &[f64], inv_mass: &[f64]) -> Vec<[f64; 2]> {
-    let mut out = Vec::with_capacity(list.len());
-    for i in 0..list.offsets.len().saturating_sub(1) {
-        let (ri, imi) = (radius[i], inv_mass[i]);
-        for &j in &list.neighbours[list.offsets[i] as usize..list.offsets[i + 1] as usize] {
-            let (rj, imj) = (radius[j as usize], inv_mass[j as usize]);
-            out.push([ri * rj / (ri + rj), 1.0 / (imi + imj)]);
-        }
-    }
-    out
+/// The effective radius r_i r_j / (r_i + r_j) and mass 1 / (1/m_i + 1/m_j) of a pair,
+/// in the operations of [`ContactKinematics::between`], so that every path gives the
+/// same bits. Computed per contact: a per-pair array of them, filled at list builds,
+/// was no faster (interleaved runs at 20k and 1M) and held 58 bytes per particle.
+#[inline(always)]
+fn effective(r_i: f64, r_j: f64, inv_mass_i: f64, inv_mass_j: f64) -> (f64, f64) {
+    (r_i * r_j / (r_i + r_j), 1.0 / (inv_mass_i + inv_mass_j))
 }
 
 /// How the rows are cut into blocks, derived from the list at every build.
@@ -347,7 +338,7 @@ impl PairContext<'_> {
     /// its odd block's), so the result is the same for any thread count. Each even block
     /// b drifts blocks b and b + 1, the particles its pairs read.
     pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> (f64, f64) {
-        let PairData { touch, state, consts, .. } = pairs;
+        let PairData { touch, state, .. } = pairs;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
         let nb = self.schedule.blocks();
@@ -379,8 +370,7 @@ impl PairContext<'_> {
             let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
             let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
             (t, s) = (t1, s1);
-            let consts = &consts[offsets[r0] as usize..offsets[r1] as usize];
-            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, consts }, (0.0, 0.0))));
+            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0 }, (0.0, 0.0))));
         }
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
@@ -451,7 +441,7 @@ impl PairContext<'_> {
         drop(blocks.drain(..));
         if !self.schedule.far_rows.is_empty() {
             let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
-            let mut data = PairData { base: 0, touch, state, consts };
+            let mut data = PairData { base: 0, touch, state };
             // SAFETY: every task is done; these are the only views.
             let (bodies, mut sink) = unsafe { (arrays.bodies(0, n), arrays.sink(0, n)) };
             let (dl, fl) = match uniform {
@@ -573,7 +563,7 @@ impl PairContext<'_> {
         let scalars = [p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
         assert!(bodies.iter().chain(&scalars).all(|&len| len == n));
         let npairs = data.touch.len();
-        assert!(data.state.len() == npairs * SLOTS && data.consts.len() == npairs);
+        assert!(data.state.len() == npairs * SLOTS);
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
         let constant_torque = self.rolling == BatchRolling::ConstantTorque;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
@@ -645,11 +635,12 @@ impl PairContext<'_> {
                     pending.batch.set_params(l, params);
                     pending.lane_law[l] = li;
                 }
-                let [r_eff, m_eff] = unsafe { *data.consts.get_unchecked(lk) };
+                let (r_i, r_j) = (at_f(p.radius, i), at_f(p.radius, j));
+                let (r_eff, m_eff) = effective(r_i, r_j, at_f(p.inv_mass, i), at_f(p.inv_mass, j));
                 let input = PairInput {
                     delta: d,
-                    r_i: at_f(p.radius, i),
-                    r_j: at_f(p.radius, j),
+                    r_i,
+                    r_j,
                     r_eff,
                     m_eff,
                     inv_inertia_sum: if constant_torque { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
@@ -780,13 +771,14 @@ impl PairContext<'_> {
                         continue;
                     }
                 }
+                let (r_eff, m_eff) = effective(ri, rj, p.inv_mass[i], p.inv_mass[j]);
                 if let Some(params) = &self.batch[li] {
                     let input = PairInput {
                         delta: d,
                         r_i: ri,
                         r_j: rj,
-                        r_eff: data.consts[lk][0],
-                        m_eff: data.consts[lk][1],
+                        r_eff,
+                        m_eff,
                         inv_inertia_sum: iii + at_f(p.inv_inertia, j),
                         dv: vi - at(p.vel, j),
                         w_i: wi,
@@ -812,7 +804,6 @@ impl PairContext<'_> {
                 }
                 let st = &mut data.state[lk * stride..lk * stride + law.state_len()];
                 let dist = d2.sqrt();
-                let m_eff = data.consts[lk][1];
                 let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
                 let kin =
                     ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)

@@ -18,7 +18,7 @@ use crate::neighbour::{BLOCK, NeighbourSearch};
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
 use crate::output::{FrameSeries, write_atomic};
-use crate::pair_pass::{Arrays, PairContext, PairData, Schedule, pair_constants};
+use crate::pair_pass::{Arrays, PairContext, PairData, Schedule};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
 use crate::scene::Scene;
@@ -113,8 +113,6 @@ pub struct Simulation {
     search: NeighbourSearch,
     state: Vec<f64>,
     touch: Vec<u8>,
-    /// Effective radius and mass of every pair, set at list builds.
-    pair_consts: Vec<[f64; 2]>,
     schedule: Schedule,
     batch: Vec<Option<BatchParams>>,
     batch_rolling: BatchRolling,
@@ -261,7 +259,6 @@ impl Simulation {
             search: NeighbourSearch::new(skin, reach),
             state: Vec::new(),
             touch: Vec::new(),
-            pair_consts: Vec::new(),
             schedule: Schedule::default(),
             batch,
             batch_rolling,
@@ -599,7 +596,6 @@ impl Simulation {
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
         self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
-        self.pair_consts = pair_constants(&self.search.list, &self.particles.radius, &self.particles.inv_mass);
         self.schedule = Schedule::new(&self.search.list);
     }
 
@@ -617,22 +613,7 @@ impl Simulation {
             self.vel_pred.clone_from(&self.particles.vel);
             self.omega_pred.clone_from(&self.particles.omega);
         }
-        let Simulation {
-            particles: p,
-            search,
-            laws,
-            law_index,
-            ntypes,
-            stride,
-            state,
-            touch,
-            pair_consts,
-            domain,
-            dt,
-            vel_pred,
-            omega_pred,
-            ..
-        } = self;
+        let Simulation { particles: p, search, laws, law_index, ntypes, stride, state, touch, domain, dt, vel_pred, omega_pred, .. } = self;
         let ctx = PairContext {
             list: &search.list,
             schedule: &self.schedule,
@@ -655,7 +636,7 @@ impl Simulation {
             p.coordination.par_iter_mut().for_each(|c| *c = 0);
         }
         let arrays = Arrays::new(p, vel_pred, omega_pred);
-        let pairs = PairData { base: 0, touch, state, consts: pair_consts };
+        let pairs = PairData { base: 0, touch, state };
         let (dl, fl) = ctx.run(&arrays, pairs, drift);
         if account {
             self.damping_loss += dl;
@@ -1179,7 +1160,7 @@ impl Simulation {
     }
 
     /// Bytes of memory per particle held by the particle arrays, the pair list, the
-    /// contact history and the pair constants (measured from the current sizes).
+    /// and the contact history (measured from the current sizes).
     pub fn bytes_per_particle(&self) -> f64 {
         let n = self.particles.len().max(1) as f64;
         let pairs = self.search.list.len() as f64;
@@ -1190,7 +1171,7 @@ impl Simulation {
             + 4.0 /* offsets */
             + self.schedule.bytes_per_particle();
         let images = if self.search.list.images.is_empty() { 0.0 } else { 1.0 };
-        let per_pair = 4.0 /* neighbour */ + images + 1.0 /* touch */ + 16.0 /* r_eff, m_eff */ + 8.0 * self.stride as f64;
+        let per_pair = 4.0 /* neighbour */ + images + 1.0 /* touch */ + 8.0 * self.stride as f64;
         particle + per_pair * pairs / n
     }
 }
