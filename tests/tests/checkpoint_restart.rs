@@ -40,12 +40,16 @@ fn restart_from_checkpoint_is_bit_identical() {
     let n = a.step_count();
     let builds_at_save = a.neighbour_search().builds;
     a.save_checkpoint(&path).unwrap();
+    let contacts_at_save = a.contacts();
     a.run_steps(1000).unwrap();
     assert!(a.neighbour_search().builds > builds_at_save, "the pair list was rebuilt after the checkpoint");
 
     let mut b = simulation(&scene);
     b.restore_checkpoint(&path).unwrap();
     assert_eq!(b.step_count(), n);
+    // The checkpoint holds what `contacts()` repeats the last forces with (contact
+    // and sliding marks, predicted velocities): the same records, bit for bit.
+    assert_eq!(b.contacts(), contacts_at_save, "contacts right after the restore differ");
     b.run_steps(1000).unwrap();
     assert_eq!(b.step_count(), a.step_count());
     assert_eq!(b.time().to_bits(), a.time().to_bits());

@@ -54,6 +54,7 @@ impl GlassPair {
             v_t_pred: v_t,
             omega_rel_pred: omega_rel,
             dt,
+            spring_dt: dt,
         }
     }
 }
@@ -372,6 +373,7 @@ proptest! {
                 v_t_pred: v - normal * normal.dot(&v),
                 omega_rel_pred: Vec3::new(wx, wy, wz),
                 dt: 1e-7,
+                spring_dt: 1e-7,
             };
             let la = fast.evaluate(&kin, &mut sa);
             let lb = slow.evaluate(&kin, &mut sb);
@@ -396,21 +398,23 @@ fn scene_laws_use_the_fast_path() {
     assert!(sim.law(0, 0).expect("law of type 0 with itself").is_fast());
 }
 
-/// The batch kernel against the per-pair pipeline: forces, torques, histories, losses.
-fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6])], dt: f64) -> Result<(), TestCaseError> {
+/// The batch kernel against the per-pair pipeline: forces, torques, histories, losses,
+/// with the springs advancing over `spring_dt` (dt in a step, 0 at set-up).
+fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6])], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
     let (params, rolling) = law.batch_params().expect("core laws batch");
     let mut batch = ContactBatch::default();
     for (l, (input, state)) in inputs.iter().enumerate() {
         batch.set_params(l, &params);
         batch.set(l, input, &state[..law.state_len()]);
     }
-    batch.evaluate(rolling, dt);
+    batch.evaluate_springs(rolling, dt, spring_dt);
     for (l, (p, state)) in inputs.iter().enumerate() {
         let d = p.delta;
         let (v_i, w_i, w_j) = (p.dv, p.w_i, p.w_j);
-        let kin =
+        let mut kin =
             ContactKinematics::between(d, d.norm(), p.r_i, p.r_j, p.m_eff, 1.0 / p.inv_inertia_sum, &v_i, &Vec3::zeros(), &w_i, &w_j, dt)
                 .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+        kin.spring_dt = spring_dt;
         let mut st = state[..law.state_len()].to_vec();
         let load = law.evaluate(&kin, &mut st);
         prop_assert_eq!(batch.active[l], load.active, "lane {}: active", l);
@@ -445,7 +449,8 @@ fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &
     };
     spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
     let law = law(&spec, &glass_pair(restitution, mu, mu_r));
-    check_batch_against_pipeline(&law, inputs, 1e-7)
+    check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7)?;
+    check_batch_against_pipeline(&law, inputs, 1e-7, 0.0)
 }
 
 fn vec3_in(r: f64) -> impl Strategy<Value = Vec3> {

@@ -133,8 +133,8 @@ proptest! {
     /// magnitudes (velocity Verlet conserves both exactly when every step's forces balance,
     /// which the common contact point c_i + c_j = |x_i - x_j| and couple torques make
     /// exact; only round-off over 300 steps remains); |F_t| <= mu |F_n| at every contact
-    /// (1e-12 relative for the reconstruction of F_t and F_n); the forces `contacts()`
-    /// evaluates again sum, per particle, to the force sums the step applied (1e-12).
+    /// (1e-12 relative); the forces `contacts()` evaluates again sum, per particle, to
+    /// the force sums the step (or the set-up) applied (1e-12).
     #[test]
     fn cluster_invariants(c in cluster()) {
         let order: Vec<usize> = (0..c.n).collect();
@@ -146,6 +146,7 @@ proptest! {
                 sim.step().unwrap();
             }
             let contacts = sim.contacts();
+            prop_assert_eq!(sim.contact_count(), contacts.len());
             touched += contacts.len();
             let p = sim.particles();
             let x_max = p.pos.iter().map(|x| x.norm()).fold(0.0, f64::max) + R_GLASS;

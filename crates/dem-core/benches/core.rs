@@ -150,7 +150,7 @@ fn bed_steps(c: &mut Criterion) {
         eprintln!(
             "20k bed: {} particles, {:.2} contacts/particle, {:.0} bytes/particle",
             sim.particles().len(),
-            2.0 * sim.contacts().len() as f64 / sim.particles().len() as f64,
+            2.0 * sim.contact_count() as f64 / sim.particles().len() as f64,
             sim.bytes_per_particle()
         );
     }

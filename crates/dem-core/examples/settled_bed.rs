@@ -51,7 +51,7 @@ fn main() {
         let n = s.particles().len();
         let (blocks, far) = s.pair_blocks();
         println!("pair loop: {blocks} blocks, {far} far pairs of {}", s.neighbour_search().list.len());
-        let contacts = s.contacts().len() as f64 * 2.0 / n as f64;
+        let contacts = s.contact_count() as f64 * 2.0 / n as f64;
         println!(
             "threads {threads}: {:.3e} particle-steps/s ({:.0} ns per particle-step; median {:.0} ns), {:.2} contacts/particle, {:.2} pairs/particle, {} rebuilds, {:.0} bytes/particle",
             n as f64 / best,

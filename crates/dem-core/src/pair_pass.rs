@@ -205,11 +205,24 @@ impl Sink<'_> {
     }
 }
 
+/// A pair's `touch` value: apart at its last evaluation.
+pub(crate) const APART: u8 = 0;
+/// In contact, the tangential force inside the Coulomb cone.
+pub(crate) const STICKING: u8 = 1;
+/// In contact, the tangential force on the cap
+/// ([`ContactLoad::sliding`](crate::contact::ContactLoad::sliding)).
+pub(crate) const SLIDING: u8 = 2;
+
+/// The `touch` value of a contact that carries load.
+#[inline(always)]
+fn touch_value(sliding: bool) -> u8 {
+    if sliding { SLIDING } else { STICKING }
+}
+
 /// The per-pair arrays of a range of pairs starting at pair `base`.
 pub(crate) struct PairData<'a> {
     pub base: usize,
-    /// 0 if the pair was apart at its last evaluation, 1 if in contact, 2 if in contact
-    /// and sliding ([`ContactLoad::sliding`](crate::contact::ContactLoad::sliding)).
+    /// [`APART`], [`STICKING`] or [`SLIDING`] at the pair's last evaluation.
     pub touch: &'a mut [u8],
     /// Contact history, `stride` slots per pair.
     pub state: &'a mut [f64],
@@ -301,6 +314,9 @@ pub(crate) struct PairContext<'a> {
     pub stride: usize,
     pub periodic: bool,
     pub dt: f64,
+    /// How far the springs advance ([`ContactKinematics::spring_dt`]): `dt` in a step,
+    /// 0 at set-up.
+    pub spring_dt: f64,
     /// Largest reach of any law [m].
     pub reach: f64,
 }
@@ -613,12 +629,12 @@ impl PairContext<'_> {
                 // Contacts that ended are packed too (a test here became a branch on the
                 // distance, mispredicted as often as the contact test).
                 ended[e] = lk as u32;
-                e += usize::from((touch != 0) & !touching & near);
+                e += usize::from((touch != APART) & !touching & near);
             }
             // Apart: the contacts that ended drop their history (rare).
             for &lk in &ended[..e] {
                 let lk = lk as usize;
-                data.touch[lk] = 0;
+                data.touch[lk] = APART;
                 data.state[lk * SLOTS..lk * SLOTS + SLOTS].fill(0.0);
             }
             // Pass 2: the contacts into batches.
@@ -673,7 +689,7 @@ impl PairContext<'_> {
             return;
         }
         let b = &mut pending.batch;
-        b.evaluate(self.rolling, self.dt);
+        b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         for l in 0..pending.len.min(LANES) {
             let (lk, i, j) = pending.lanes[l];
             let lk = lk as usize;
@@ -685,14 +701,14 @@ impl PairContext<'_> {
                 *s = b.state_out[c][l];
             }
             if !b.active[l] {
-                *touch = 0;
+                *touch = APART;
                 continue;
             }
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
             let f = v(&b.force);
             // SAFETY: i and j are the pair's particles, both in this block's sink.
             unsafe { sink.add_unchecked(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j)) };
-            *touch = 1 + b.sliding[l] as u8;
+            *touch = touch_value(b.sliding[l]);
             losses.0 += b.damping_loss[l];
             losses.1 += b.friction_loss[l];
         }
@@ -754,8 +770,8 @@ impl PairContext<'_> {
                 // Out of range of every law: the contact (if any) ended, drop its history.
                 // `touch` says whether it was in contact at the last evaluation.
                 if d2 >= (rs + self.reach) * (rs + self.reach) {
-                    if data.touch[lk] != 0 {
-                        data.touch[lk] = 0;
+                    if data.touch[lk] != APART {
+                        data.touch[lk] = APART;
                         data.state[lk * stride..(lk + 1) * stride].iter_mut().for_each(|x| *x = 0.0);
                     }
                     continue;
@@ -766,7 +782,7 @@ impl PairContext<'_> {
                 if !zero_reach {
                     let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
                     if d2 >= (rs + reach) * (rs + reach) {
-                        data.touch[lk] = 0;
+                        data.touch[lk] = APART;
                         data.state[lk * stride..lk * stride + law.state_len()].iter_mut().for_each(|x| *x = 0.0);
                         continue;
                     }
@@ -805,18 +821,19 @@ impl PairContext<'_> {
                 let st = &mut data.state[lk * stride..lk * stride + law.state_len()];
                 let dist = d2.sqrt();
                 let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
-                let kin =
+                let mut kin =
                     ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)
                         .with_prediction([&p.vel_pred[i], &p.vel_pred[j], &p.omega_pred[i], &p.omega_pred[j]]);
+                kin.spring_dt = self.spring_dt;
                 let load = law.evaluate(&kin, st);
                 if !load.active {
-                    data.touch[lk] = 0;
+                    data.touch[lk] = APART;
                     continue;
                 }
                 let f = kin.normal * load.normal_force() + load.tangential;
                 let nxt = kin.normal.cross(&load.tangential);
                 sink.add(i, j, f, load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
-                data.touch[lk] = 1 + load.sliding as u8;
+                data.touch[lk] = touch_value(load.sliding);
                 losses.0 += load.damping_loss;
                 losses.1 += load.friction_loss;
             }
@@ -833,7 +850,7 @@ impl PairContext<'_> {
             return;
         }
         let b = &mut pending.batch;
-        b.evaluate(self.rolling, self.dt);
+        b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         let slots = if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 };
         for (l, &(lk, i, j)) in pending.lanes[..pending.len].iter().enumerate() {
             let lk = lk as usize;
@@ -842,13 +859,13 @@ impl PairContext<'_> {
                 *s = b.state_out[c][l];
             }
             if !b.active[l] {
-                data.touch[lk] = 0;
+                data.touch[lk] = APART;
                 continue;
             }
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
             let f = v(&b.force);
             sink.add(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j));
-            data.touch[lk] = 1 + b.sliding[l] as u8;
+            data.touch[lk] = touch_value(b.sliding[l]);
             losses.0 += b.damping_loss[l];
             losses.1 += b.friction_loss[l];
         }

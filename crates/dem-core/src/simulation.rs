@@ -18,7 +18,7 @@ use crate::neighbour::{BLOCK, NeighbourSearch};
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
 use crate::output::{FrameSeries, write_atomic};
-use crate::pair_pass::{Arrays, PairContext, PairData, Schedule};
+use crate::pair_pass::{APART, Arrays, PairContext, PairData, SLIDING, STICKING, Schedule};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
 use crate::scene::Scene;
@@ -144,6 +144,13 @@ struct Checkpoint {
     particles: Particles,
     search: NeighbourSearch,
     state: Vec<f64>,
+    /// What `contacts()` needs to repeat the last forces (absent from older files).
+    #[serde(default)]
+    touch: Vec<u8>,
+    #[serde(default)]
+    vel_pred: Vec<Vec3>,
+    #[serde(default)]
+    omega_pred: Vec<Vec3>,
     damping_loss: f64,
     friction_loss: f64,
     series: Option<(usize, Vec<PvdEntry>)>,
@@ -595,7 +602,8 @@ impl Simulation {
     /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
     fn reset_pair_buffers(&mut self) {
         let (npairs, stride) = (self.search.list.len(), self.stride);
-        self.touch = (0..npairs).map(|k| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) as u8).collect();
+        let loaded = |k: usize| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0);
+        self.touch = (0..npairs).map(|k| if loaded(k) { STICKING } else { APART }).collect();
         self.schedule = Schedule::new(&self.search.list);
     }
 
@@ -604,9 +612,8 @@ impl Simulation {
     /// zero (the first half kick clears them); `drift = Some((dt / 2, dt))`: the first
     /// half kick and drift are done inside the pair loop, block by block
     /// ([`PairContext::run`]; only when the last kick found that no list build is due).
-    /// Without `advance` the springs do not advance (a step of length zero): the
-    /// forces of the stored histories, as at set-up.
-    fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>, advance: bool) {
+    /// With [`Springs::Hold`] the springs do not advance (set-up).
+    fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>, springs: Springs) {
         let n = self.particles.len();
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
@@ -625,7 +632,11 @@ impl Simulation {
             ntypes: *ntypes,
             stride: *stride,
             periodic: domain.any_periodic(),
-            dt: if advance { *dt } else { 0.0 },
+            dt: *dt,
+            spring_dt: match springs {
+                Springs::Advance => *dt,
+                Springs::Hold => 0.0,
+            },
             reach: search.reach,
         };
         if drift.is_none() {
@@ -644,18 +655,20 @@ impl Simulation {
         }
     }
 
-    /// All forces at the current state, without moving anything (set-up, restarts):
-    /// the springs get no increment, so set-up does not load them. A spring already
-    /// beyond the Coulomb cap is capped for the force but kept as it was (the contacts
-    /// that remain get their histories back); they are marked as sticking, so that
-    /// [`contacts`](Self::contacts) repeats this very evaluation.
+    /// All forces at the current state, without moving anything (set-up, a provider
+    /// added, a particle moved, histories adopted): the springs hold their histories
+    /// (no increment; limits such as the rolling torque's still use the time step), so
+    /// set-up does not load them. A spring beyond the Coulomb cap is capped for the
+    /// force but kept as it was, and marked as sticking, so that
+    /// [`contacts`](Self::contacts) repeats this very evaluation. Mid-run this is not
+    /// the force a step would have applied: a sliding contact gets its dashpot back.
     fn compute_forces(&mut self, account: bool) {
         let kept = self.state.clone();
-        self.pair_forces(account, false, None, false);
+        self.pair_forces(account, false, None, Springs::Hold);
         let stride = self.stride;
-        for (k, t) in self.touch.iter_mut().enumerate().filter(|(_, t)| **t != 0) {
+        for (k, t) in self.touch.iter_mut().enumerate().filter(|(_, t)| **t != APART) {
             self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
-            *t = 1;
+            *t = STICKING;
         }
         self.provider_forces();
         self.gather(false);
@@ -740,7 +753,7 @@ impl Simulation {
         // the drift runs block by block inside the pair loop, on particles still in the
         // caches (the same operations on the same numbers).
         if self.next_far.take() == Some(false) {
-            self.pair_forces(true, true, Some((half, dt)), true);
+            self.pair_forces(true, true, Some((half, dt)), Springs::Advance);
             let t3 = Instant::now();
             self.timings.pairs += (t3 - t0).as_secs_f64();
             return self.finish_step(t3);
@@ -789,7 +802,7 @@ impl Simulation {
             self.rebuild()?;
         }
         let t2 = Instant::now();
-        self.pair_forces(true, true, None, true);
+        self.pair_forces(true, true, None, Springs::Advance);
         let t3 = Instant::now();
         let tm = &mut self.timings;
         tm.kick_drift += (t1 - t0).as_secs_f64();
@@ -866,10 +879,13 @@ impl Simulation {
         // The springs as stored (the histories the last step left), with the stiffness
         // of the current overlap: an evaluation can cap a spring for its force, but the
         // loss accounting (`friction_loss`) books the stored spring.
+        let mut s = Vec::new();
         self.for_each_contact(|_, _, law, kin, state| {
+            s.clear();
+            s.extend_from_slice(state);
             let mut k = *kin;
-            k.dt = 0.0;
-            let load = law.evaluate(&k, &mut state.to_vec());
+            k.spring_dt = 0.0;
+            let load = law.evaluate(&k, &mut s);
             e.contact_elastic += law.stored_energy(&k, state, &load);
         });
         for prov in &self.providers {
@@ -891,7 +907,7 @@ impl Simulation {
         let prediction = self.vel_pred.len() == p.len();
         for i in 0..p.len() {
             for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
-                if self.touch[k] == 0 {
+                if self.touch[k] == APART {
                     continue;
                 }
                 let j = list.neighbours[k] as usize;
@@ -916,7 +932,7 @@ impl Simulation {
                 if prediction {
                     kin = kin.with_prediction([&self.vel_pred[i], &self.vel_pred[j], &self.omega_pred[i], &self.omega_pred[j]]);
                 }
-                if self.touch[k] == 2 {
+                if self.touch[k] == SLIDING {
                     kin.v_t_pred = Vec3::zeros();
                 }
                 let law = self.law(p.kind[i], p.kind[j]).expect("law exists");
@@ -931,17 +947,20 @@ impl Simulation {
     /// million-particle step), so each force is evaluated again here, as LIGGGHTS's
     /// `compute pair/gran/local` does: at the positions and predicted velocities of the
     /// last force computation, with the spring histories it left and no spring
-    /// increment (dt = 0); a contact that slid is evaluated without its tangential
-    /// dashpot, which the Coulomb cap had switched off. That is the force the step
+    /// increment; a contact that slid is evaluated without its
+    /// tangential dashpot, which the Coulomb cap had switched off. That is the force
     /// applied, to rounding: the per-particle sums of these forces equal the particles'
-    /// contact force sums (`tests/tests/invariants.rs`).
+    /// contact force sums (`tests/tests/invariants.rs`). To count contacts,
+    /// [`contact_count`](Self::contact_count) evaluates nothing.
     pub fn contacts(&self) -> Vec<ContactRecord> {
         let p = &self.particles;
         let mut out = Vec::new();
+        let mut s = Vec::new();
         self.for_each_contact(|i, j, law, kin, state| {
-            let mut s = state.to_vec();
+            s.clear();
+            s.extend_from_slice(state);
             let mut k = *kin;
-            k.dt = 0.0;
+            k.spring_dt = 0.0;
             let load = law.evaluate(&k, &mut s);
             let fn_ = kin.normal * load.normal_force();
             out.push(ContactRecord {
@@ -955,6 +974,11 @@ impl Simulation {
             });
         });
         out
+    }
+
+    /// The number of touching contacts of the last step (`contacts().len()`).
+    pub fn contact_count(&self) -> usize {
+        self.touch.iter().filter(|&&t| t != APART).count()
     }
 
     /// A VTK frame of the particles.
@@ -1091,6 +1115,9 @@ impl Simulation {
             particles: self.particles.clone(),
             search: self.search.clone(),
             state: self.state.clone(),
+            touch: self.touch.clone(),
+            vel_pred: self.vel_pred.clone(),
+            omega_pred: self.omega_pred.clone(),
             damping_loss: self.damping_loss,
             friction_loss: self.friction_loss,
             series: self.series.as_ref().map(|s| (s.frames_written(), s.entries().to_vec())),
@@ -1138,6 +1165,12 @@ impl Simulation {
         let n = self.particles.len();
         self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
         self.reset_pair_buffers();
+        // What `contacts()` repeats the last forces with (files that hold it).
+        if c.touch.len() == self.touch.len() && c.vel_pred.len() == n && c.omega_pred.len() == n {
+            self.touch = c.touch;
+            self.vel_pred = c.vel_pred;
+            self.omega_pred = c.omega_pred;
+        }
         // The list came with the checkpoint: until its next build a particle stays within
         // half the skin of its reference position, so within that plus its distance from
         // the reference of where it is now.
@@ -1159,8 +1192,8 @@ impl Simulation {
         (self.schedule.blocks(), self.schedule.far_pairs(&self.search.list))
     }
 
-    /// Bytes of memory per particle held by the particle arrays, the pair list, the
-    /// and the contact history (measured from the current sizes).
+    /// Bytes of memory per particle held by the particle arrays, the pair list and
+    /// the contact history (measured from the current sizes).
     pub fn bytes_per_particle(&self) -> f64 {
         let n = self.particles.len().max(1) as f64;
         let pairs = self.search.list.len() as f64;
@@ -1174,6 +1207,13 @@ impl Simulation {
         let per_pair = 4.0 /* neighbour */ + images + 1.0 /* touch */ + 8.0 * self.stride as f64;
         particle + per_pair * pairs / n
     }
+}
+
+/// Whether a force computation advances the contact springs by the time step.
+#[derive(Clone, Copy)]
+enum Springs {
+    Advance,
+    Hold,
 }
 
 /// One touching contact.

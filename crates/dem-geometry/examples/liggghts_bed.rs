@@ -26,7 +26,7 @@ fn main() {
         let (best, median) = (chunks[0], chunks[chunks.len() / 2]);
         let n = sim.particles().len() as f64;
         let rate = n / best;
-        let contacts = 2.0 * sim.contacts().len() as f64 / sim.particles().len() as f64;
+        let contacts = 2.0 * sim.contact_count() as f64 / sim.particles().len() as f64;
         println!(
             "{threads} thread(s): {} particles, {steps} steps: {:.2} million particle-steps/s ({:.0} ns per particle-step; median {:.0} ns; {contacts:.2} particle-particle contacts per particle, LIGGGHTS 4.51) | LIGGGHTS: {}",
             sim.particles().len(),

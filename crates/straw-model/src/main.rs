@@ -120,7 +120,7 @@ fn run_scene(mut scene: Scene, out: &Path, resume: bool) -> Result<()> {
         summary.seconds,
         summary.particle_steps_per_second,
         summary.neighbour_builds,
-        2.0 * sim.contacts().len() as f64 / sim.particles().len().max(1) as f64,
+        2.0 * sim.contact_count() as f64 / sim.particles().len().max(1) as f64,
         e,
         summary.energy_start.total(),
         (e.total() - summary.energy_start.total()) / summary.energy_start.total().abs().max(f64::MIN_POSITIVE),

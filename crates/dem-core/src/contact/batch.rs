@@ -240,22 +240,29 @@ impl ContactBatch {
     /// Evaluates every lane with time step `dt`, on the widest SIMD the CPU has.
     #[inline]
     pub fn evaluate(&mut self, rolling: BatchRolling, dt: f64) {
+        self.evaluate_springs(rolling, dt, dt);
+    }
+
+    /// As [`evaluate`](Self::evaluate), with the springs advancing over `spring_dt`
+    /// instead of `dt` ([`ContactKinematics::spring_dt`](crate::contact::ContactKinematics::spring_dt)).
+    #[inline]
+    pub fn evaluate_springs(&mut self, rolling: BatchRolling, dt: f64, spring_dt: f64) {
         #[cfg(target_arch = "x86_64")]
         match simd::level() {
             // SAFETY: the CPU supports the instruction set (checked at run time).
-            simd::Level::Avx512 => return unsafe { simd::evaluate_avx512(self, rolling, dt) },
-            simd::Level::Avx2 => return unsafe { simd::evaluate_avx2(self, rolling, dt) },
+            simd::Level::Avx512 => return unsafe { simd::evaluate_avx512(self, rolling, dt, spring_dt) },
+            simd::Level::Avx2 => return unsafe { simd::evaluate_avx2(self, rolling, dt, spring_dt) },
             simd::Level::Portable => {}
         }
-        self.evaluate_portable(rolling, dt);
+        self.evaluate_portable(rolling, dt, spring_dt);
     }
 
     #[inline(always)]
-    fn evaluate_portable(&mut self, rolling: BatchRolling, dt: f64) {
+    fn evaluate_portable(&mut self, rolling: BatchRolling, dt: f64, spring_dt: f64) {
         match rolling {
-            BatchRolling::None => self.run::<0>(dt),
-            BatchRolling::ConstantTorque => self.run::<1>(dt),
-            BatchRolling::Epsd2 => self.run::<2>(dt),
+            BatchRolling::None => self.run::<0>(dt, spring_dt),
+            BatchRolling::ConstantTorque => self.run::<1>(dt, spring_dt),
+            BatchRolling::Epsd2 => self.run::<2>(dt, spring_dt),
         }
     }
 
@@ -267,9 +274,9 @@ impl ContactBatch {
     /// is the batch evaluated again, in full (the input history is never overwritten).
     /// Lanes that do not slide get the same bits either way.
     #[inline(always)]
-    fn run<const ROLL: u8>(&mut self, dt: f64) {
-        if self.lanes::<ROLL, false>(dt) {
-            self.lanes::<ROLL, true>(dt);
+    fn run<const ROLL: u8>(&mut self, dt: f64, spring_dt: f64) {
+        if self.lanes::<ROLL, false>(dt, spring_dt) {
+            self.lanes::<ROLL, true>(dt, spring_dt);
         }
     }
 
@@ -277,7 +284,7 @@ impl ContactBatch {
     /// it, sliding lanes get wrong results). Returns whether any lane slides. Comments
     /// name the effect file each block mirrors.
     #[inline(always)]
-    fn lanes<const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64) -> bool {
+    fn lanes<const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
         let mut any_sliding = false;
         for l in 0..LANES {
             // kinematics.rs: ContactKinematics::between + with_prediction.
@@ -330,7 +337,7 @@ impl ContactBatch {
             let spring_before = 0.5 * stiffness * old;
             let stiffness_before = g8 * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
             let mut friction_loss = if old > 0.0 { 0.0 + 0.5 * (stiffness_before - stiffness) * old } else { 0.0 };
-            let (sx, sy, sz) = (sx + vtx * dt, sy + vty * dt, sz + vtz * dt);
+            let (sx, sy, sz) = (sx + vtx * spring_dt, sy + vty * spring_dt, sz + vtz * spring_dt);
             let damping = self.tangential_prefactor[l] * (stiffness * m_eff).sqrt();
             let (fx, fy, fz) = (-sx * stiffness - vpx * damping, -sy * stiffness - vpy * damping, -sz * stiffness - vpz * damping);
             let cap = self.friction[l] * friction_load;
@@ -382,7 +389,7 @@ impl ContactBatch {
                     let kr = stiffness * r_eff * r_eff;
                     let inv_kr = if kr > 0.0 { 1.0 / kr } else { 0.0 };
                     let spring_before = 0.5 * old * inv_kr;
-                    let krdt = kr * dt;
+                    let krdt = kr * spring_dt;
                     let (mx, my, mz) = (mx - wx * krdt, my - wy * krdt, mz - wz * krdt);
                     let cap = mu_r * r_eff * friction_load;
                     let m2 = mx * mx + my * my + mz * mz;
@@ -505,12 +512,12 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2(b: &mut ContactBatch, rolling: BatchRolling, dt: f64) {
-        b.evaluate_portable(rolling, dt);
+    pub(super) unsafe fn evaluate_avx2(b: &mut ContactBatch, rolling: BatchRolling, dt: f64, spring_dt: f64) {
+        b.evaluate_portable(rolling, dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512(b: &mut ContactBatch, rolling: BatchRolling, dt: f64) {
-        b.evaluate_portable(rolling, dt);
+    pub(super) unsafe fn evaluate_avx512(b: &mut ContactBatch, rolling: BatchRolling, dt: f64, spring_dt: f64) {
+        b.evaluate_portable(rolling, dt, spring_dt);
     }
 }

@@ -68,6 +68,12 @@ pub trait ContactEffect: Send + Sync + std::fmt::Debug {
     }
 
     /// Adds this effect's contribution to `load`; `state` is this effect's history.
+    ///
+    /// History increments take [`ContactKinematics::spring_dt`], 0 where the state
+    /// is held (set-up, `Simulation::contacts`). An effect that caps its force so
+    /// that the stored spring carries all of it sets [`ContactLoad::sliding`], so that
+    /// a later evaluation of the same history can leave the dashpot out and give the
+    /// same force.
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad);
 
     /// Rewrites `state` for the same contact seen with i and j exchanged (after a

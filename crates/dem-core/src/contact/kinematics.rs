@@ -40,8 +40,12 @@ pub struct ContactKinematics {
     pub v_t_pred: Vec3,
     /// Relative angular velocity predicted at t + dt [rad/s].
     pub omega_rel_pred: Vec3,
-    /// Time step [s].
+    /// Time step [s]: for limits on what one step may do, and for the energy booked.
     pub dt: f64,
+    /// Time over which the springs advance in this evaluation [s]: `dt` in a step, 0
+    /// where forces are evaluated at a fixed state (set-up, `Simulation::contacts`,
+    /// `Simulation::energy`), so the histories give the forces they hold.
+    pub spring_dt: f64,
 }
 
 impl ContactKinematics {
@@ -85,6 +89,7 @@ impl ContactKinematics {
             v_t_pred: v_t,
             omega_rel_pred: omega_rel,
             dt,
+            spring_dt: dt,
         }
     }
 
@@ -138,6 +143,7 @@ impl ContactKinematics {
             v_t_pred: v_t,
             omega_rel_pred: omega_rel,
             dt,
+            spring_dt: dt,
         }
     }
 }

@@ -43,7 +43,7 @@ impl ContactEffect for Epsd2Rolling {
         let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
         let inv_kr = if kr > 0.0 { 1.0 / kr } else { 0.0 };
         let spring_before = 0.5 * old * inv_kr;
-        m -= w * (kr * k.dt);
+        m -= w * (kr * k.spring_dt);
         let cap = self.rolling_friction * k.r_eff * load.friction_load();
         let m2 = m.norm_squared();
         if m2 > cap * cap {

@@ -65,7 +65,7 @@ impl ContactEffect for MindlinTangential {
             let stiffness_before = 8.0 * self.g_eff * (k.r_eff * overlap_before).sqrt();
             load.friction_loss += 0.5 * (stiffness_before - stiffness) * old;
         }
-        s += k.v_t * k.dt;
+        s += k.v_t * k.spring_dt;
         load.tangential_stiffness = stiffness;
         let damping = self.prefactor * (stiffness * k.m_eff).sqrt();
         let mut f = -s * stiffness - k.v_t_pred * damping;
