@@ -7,7 +7,7 @@
 //! bonds); gravity and the second half kick; stability check.
 
 use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch};
-use crate::contact::{ContactKinematics, ContactLaw, EffectRegistry};
+use crate::contact::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
@@ -879,14 +879,8 @@ impl Simulation {
         // The springs as stored (the histories the last step left), with the stiffness
         // of the current overlap: an evaluation can cap a spring for its force, but the
         // loss accounting (`friction_loss`) books the stored spring.
-        let mut s = Vec::new();
-        self.for_each_contact(|_, _, law, kin, state| {
-            s.clear();
-            s.extend_from_slice(state);
-            let mut k = *kin;
-            k.spring_dt = 0.0;
-            let load = law.evaluate(&k, &mut s);
-            e.contact_elastic += law.stored_energy(&k, state, &load);
+        self.for_each_contact(|_, _, law, kin, state, load| {
+            e.contact_elastic += law.stored_energy(kin, state, load);
         });
         for prov in &self.providers {
             let pe = prov.energy();
@@ -897,14 +891,17 @@ impl Simulation {
         e
     }
 
-    /// Calls `f(i, j, law, kinematics, state)` for every touching pair of the last step,
-    /// with the kinematics that step's forces used: the predicted velocities, and for a
-    /// sliding contact no tangential velocity, so that its dashpot stays off and the
-    /// capped spring gives the force again.
-    fn for_each_contact(&self, mut f: impl FnMut(usize, usize, &ContactLaw, &ContactKinematics, &[f64])) {
+    /// Calls `f(i, j, law, kinematics, state, load)` for every touching pair of the last
+    /// step, with its stored history `state` and the `load` of its law evaluated again
+    /// with the springs held (`spring_dt` = 0, the history left as it is) and the
+    /// kinematics that step's forces used: the predicted velocities, and for a sliding
+    /// contact no tangential velocity, so that its dashpot stays off and the capped
+    /// spring gives the force again.
+    fn for_each_contact(&self, mut f: impl FnMut(usize, usize, &ContactLaw, &ContactKinematics, &[f64], &ContactLoad)) {
         let p = &self.particles;
         let list = &self.search.list;
         let prediction = self.vel_pred.len() == p.len();
+        let mut scratch = Vec::new();
         for i in 0..p.len() {
             for k in list.offsets[i] as usize..list.offsets[i + 1] as usize {
                 if self.touch[k] == APART {
@@ -935,8 +932,13 @@ impl Simulation {
                 if self.touch[k] == SLIDING {
                     kin.v_t_pred = Vec3::zeros();
                 }
+                kin.spring_dt = 0.0;
                 let law = self.law(p.kind[i], p.kind[j]).expect("law exists");
-                f(i, j, law, &kin, &self.state[k * self.stride..k * self.stride + law.state_len()]);
+                let state = &self.state[k * self.stride..k * self.stride + law.state_len()];
+                scratch.clear();
+                scratch.extend_from_slice(state);
+                let load = law.evaluate(&kin, &mut scratch);
+                f(i, j, law, &kin, state, &load);
             }
         }
     }
@@ -955,13 +957,7 @@ impl Simulation {
     pub fn contacts(&self) -> Vec<ContactRecord> {
         let p = &self.particles;
         let mut out = Vec::new();
-        let mut s = Vec::new();
-        self.for_each_contact(|i, j, law, kin, state| {
-            s.clear();
-            s.extend_from_slice(state);
-            let mut k = *kin;
-            k.spring_dt = 0.0;
-            let load = law.evaluate(&k, &mut s);
+        self.for_each_contact(|i, j, _, kin, _, load| {
             let fn_ = kin.normal * load.normal_force();
             out.push(ContactRecord {
                 i: p.id[i],
