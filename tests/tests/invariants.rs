@@ -138,7 +138,10 @@ proptest! {
     #[test]
     fn cluster_invariants(c in cluster()) {
         let order: Vec<usize> = (0..c.n).collect();
-        let (mut sim, _) = c.simulation(&order, false, 1);
+        let (sim, _) = c.simulation(&order, false, 1);
+        // Half the cases through the per-pair effect path, whose sliding marks
+        // `contacts()` relies on as much as on the kernel's.
+        let mut sim = if c.seed % 2 == 1 { sim.without_batching() } else { sim };
         let (lin0, ang0, lin_s, ang_s) = momenta(&sim);
         let mut touched = 0;
         for step in 0..=STEPS {
