@@ -1,7 +1,8 @@
 //! Settles the benchmark bed and times steps at 1 and 2 threads:
 //! `cargo run --release -p dem-core --example settled_bed -- [nx nz settle_steps timed_steps]`.
 
-use dem_core::{EffectRegistry, Simulation, bench_scenes::settled_bed};
+use dem_core::bench_scenes::{settled_bed, time_steps};
+use dem_core::{EffectRegistry, Simulation};
 use std::time::Instant;
 
 fn main() {
@@ -37,17 +38,8 @@ fn main() {
         s.run_steps(500).unwrap();
         s.reset_timings();
         let builds = s.neighbour_search().builds;
-        // Timed in chunks of 100 steps: the fastest chunk is the figure least disturbed
-        // by other jobs on the machine; the median is printed beside it.
-        let mut chunks = Vec::new();
-        for _ in 0..timed.div_ceil(100) {
-            let t = Instant::now();
-            s.run_steps(100).unwrap();
-            chunks.push(t.elapsed().as_secs_f64() / 100.0);
-        }
-        chunks.sort_by(f64::total_cmp);
-        // Seconds per step: the fastest chunk and the median chunk.
-        let (best, median) = (chunks[0], chunks[chunks.len() / 2]);
+        // Seconds per step of the fastest and the median chunk of 100 steps.
+        let (best, median) = time_steps(&mut s, timed, 100).unwrap();
         let n = s.particles().len();
         let (blocks, far) = s.pair_blocks();
         println!("pair loop: {blocks} blocks, {far} far pairs of {}", s.neighbour_search().list.len());

@@ -3,9 +3,8 @@
 //! itself (T = 1) on the same protocol, at 1 and 2 threads, after `settled_bed` has
 //! cached the bed: `cargo run --release -p dem-core --example tiled_bed -- [tiles timed_steps]`.
 
-use dem_core::bench_scenes::{settled_bed, tiled_settled_bed};
+use dem_core::bench_scenes::{settled_bed, tiled_settled_bed, time_steps};
 use dem_core::{EffectRegistry, Simulation};
-use std::time::Instant;
 
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("numbers")).collect();
@@ -25,19 +24,12 @@ fn main() {
             let mut s = tiled_settled_bed(&base, t, threads);
             s.run_steps(5).unwrap();
             s.reset_timings();
-            // Chunks of 10 steps: the fastest is the figure least disturbed by other jobs
-            // on the machine; the median is printed beside it.
-            // (Ten times as many steps for the small bed, which takes 1/49 of the time.)
+            // Chunks of 10 steps (ten times as many steps for the small bed, which takes
+            // 1/49 of the time).
             let steps = if t == 1 { 10 * timed } else { timed };
-            let mut chunks = Vec::new();
-            for _ in 0..steps.div_ceil(10) {
-                let clock = Instant::now();
-                s.run_steps(10).unwrap();
-                chunks.push(clock.elapsed().as_secs_f64() / 10.0);
-            }
-            chunks.sort_by(f64::total_cmp);
+            let (best, median) = time_steps(&mut s, steps, 10).unwrap();
             let n = s.particles().len() as f64;
-            let (best, median) = (chunks[0] / n, chunks[chunks.len() / 2] / n);
+            let (best, median) = (best / n, median / n);
             println!(
                 "{t} x {t} tiles, {n} particles, threads {threads}: {:.3e} particle-steps/s ({:.0} ns per particle-step; median {:.0} ns), {:.0} bytes/particle",
                 1.0 / best,

@@ -163,3 +163,26 @@ pub fn settled_bed_cached(cache_dir: &std::path::Path, threads: usize) -> crate:
     sim.set_dt(2e-6).expect("2e-6 s is below the limit");
     sim
 }
+
+/// Times `steps` steps of `sim` in chunks of `chunk` steps and returns seconds per
+/// step of the fastest chunk and of the median one. Other jobs share the benchmark
+/// machines, so the fastest chunk is the figure they disturb least; the median shows
+/// how much they did.
+///
+/// ```
+/// use dem_core::bench_scenes::{settled_bed, time_steps};
+/// use dem_core::{EffectRegistry, Simulation};
+/// let mut sim = Simulation::from_scene(&settled_bed(3, 2, 1e-5), &EffectRegistry::with_core()).unwrap();
+/// let (best, median) = time_steps(&mut sim, 20, 5).unwrap();
+/// assert!(best > 0.0 && best <= median && sim.step_count() == 20);
+/// ```
+pub fn time_steps(sim: &mut crate::Simulation, steps: u64, chunk: u64) -> Result<(f64, f64), crate::RunError> {
+    let mut chunks = Vec::new();
+    for _ in 0..steps.div_ceil(chunk) {
+        let clock = std::time::Instant::now();
+        sim.run_steps(chunk)?;
+        chunks.push(clock.elapsed().as_secs_f64() / chunk as f64);
+    }
+    chunks.sort_by(f64::total_cmp);
+    Ok((chunks[0], chunks[chunks.len() / 2]))
+}

@@ -5,8 +5,6 @@
 //! `cargo run --release -p dem-geometry --example liggghts_bed [steps]`
 //! (settles once, 30,000 steps, and caches the state in `target/bench-cache`).
 
-use std::time::Instant;
-
 fn main() {
     let steps: u64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(2000);
     let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-cache");
@@ -14,16 +12,8 @@ fn main() {
         let mut sim = dem_geometry::bench::liggghts_bed_settled(&cache, threads);
         sim.run_steps(200).expect("warm-up");
         sim.reset_timings();
-        // Timed in chunks of 100 steps: the fastest chunk is the figure least disturbed
-        // by other jobs on the machine; the median is printed beside it.
-        let mut chunks = Vec::new();
-        for _ in 0..steps.div_ceil(100) {
-            let t = Instant::now();
-            sim.run_steps(100).expect("timed run");
-            chunks.push(t.elapsed().as_secs_f64() / 100.0);
-        }
-        chunks.sort_by(f64::total_cmp);
-        let (best, median) = (chunks[0], chunks[chunks.len() / 2]);
+        // Seconds per step of the fastest and the median chunk of 100 steps.
+        let (best, median) = dem_core::bench_scenes::time_steps(&mut sim, steps, 100).expect("timed run");
         let n = sim.particles().len() as f64;
         let rate = n / best;
         let contacts = 2.0 * sim.contact_count() as f64 / sim.particles().len() as f64;
