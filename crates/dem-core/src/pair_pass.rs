@@ -219,6 +219,23 @@ fn touch_value(sliding: bool) -> u8 {
     if sliding { SLIDING } else { STICKING }
 }
 
+/// Energy dissipated in a pass over pairs [J]: by the dashpots, by friction, and what
+/// the springs of contacts that ended held, summed apart so that every path (batched or
+/// pair by pair) adds the same terms in the same order.
+#[derive(Clone, Copy, Debug, Default)]
+struct Losses {
+    damping: f64,
+    friction: f64,
+    released: f64,
+}
+
+impl Losses {
+    /// (damping, friction) with the released energy counted as friction.
+    fn total(self) -> (f64, f64) {
+        (self.damping, self.friction + self.released)
+    }
+}
+
 /// The per-pair arrays of a range of pairs starting at pair `base`.
 pub(crate) struct PairData<'a> {
     pub base: usize,
@@ -571,7 +588,7 @@ impl PairContext<'_> {
         sink: &mut Sink,
     ) -> (f64, f64) {
         const SEGMENT: usize = 256;
-        let mut losses = (0.0, 0.0);
+        let mut losses = Losses::default();
         let mut queue = [Pending::new(), Pending::new()];
         let mut cur = 0;
         let n = p.pos.len();
@@ -634,8 +651,10 @@ impl PairContext<'_> {
             // Apart: the contacts that ended drop their history (rare).
             for &lk in &ended[..e] {
                 let lk = lk as usize;
+                let k = lk + base;
+                let (i, j) = (firsts[k] as usize, neighbours[k] as usize);
                 data.touch[lk] = APART;
-                data.state[lk * SLOTS..lk * SLOTS + SLOTS].fill(0.0);
+                losses.released += self.end_contact(p, k, i, j, &mut data.state[lk * SLOTS..lk * SLOTS + SLOTS]);
             }
             // Pass 2: the contacts into batches.
             for (&(lk, gi, gj), &d) in found[..c].iter().zip(&delta[..c]) {
@@ -679,12 +698,12 @@ impl PairContext<'_> {
         }
         self.flush_batched::<SLOTS>(&mut queue[1 - cur], data, sink, &mut losses);
         self.flush_batched::<SLOTS>(&mut queue[cur], data, sink, &mut losses);
-        losses
+        losses.total()
     }
 
     /// [`flush`](Self::flush) for [`pairs_batched`](Self::pairs_batched).
     #[inline(always)]
-    fn flush_batched<const SLOTS: usize>(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut (f64, f64)) {
+    fn flush_batched<const SLOTS: usize>(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut Losses) {
         if pending.len == 0 {
             return;
         }
@@ -702,6 +721,7 @@ impl PairContext<'_> {
             }
             if !b.active[l] {
                 *touch = APART;
+                losses.released += b.released_energy(l, self.rolling, self.dt);
                 continue;
             }
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
@@ -709,8 +729,8 @@ impl PairContext<'_> {
             // SAFETY: i and j are the pair's particles, both in this block's sink.
             unsafe { sink.add_unchecked(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j)) };
             *touch = touch_value(b.sliding[l]);
-            losses.0 += b.damping_loss[l];
-            losses.1 += b.friction_loss[l];
+            losses.damping += b.damping_loss[l];
+            losses.friction += b.friction_loss[l];
         }
         pending.len = 0;
     }
@@ -725,7 +745,7 @@ impl PairContext<'_> {
         sink: &mut Sink,
     ) -> (f64, f64) {
         let stride = self.stride;
-        let mut losses = (0.0, 0.0);
+        let mut losses = Losses::default();
         // Two batches: one fills while the other, full, waits. A batch is evaluated only
         // once the next one is full, when the scalar stores that filled it have long
         // reached the cache (vector loads cannot take them from the store buffer).
@@ -772,7 +792,7 @@ impl PairContext<'_> {
                 if d2 >= (rs + self.reach) * (rs + self.reach) {
                     if data.touch[lk] != APART {
                         data.touch[lk] = APART;
-                        data.state[lk * stride..(lk + 1) * stride].iter_mut().for_each(|x| *x = 0.0);
+                        losses.released += self.end_contact(p, k, i, j, &mut data.state[lk * stride..(lk + 1) * stride]);
                     }
                     continue;
                 }
@@ -782,8 +802,10 @@ impl PairContext<'_> {
                 if !zero_reach {
                     let reach = if law.has_reach() { law.reach(ri * rj / rs) } else { 0.0 };
                     if d2 >= (rs + reach) * (rs + reach) {
-                        data.touch[lk] = APART;
-                        data.state[lk * stride..lk * stride + law.state_len()].iter_mut().for_each(|x| *x = 0.0);
+                        if data.touch[lk] != APART {
+                            data.touch[lk] = APART;
+                            losses.released += self.end_contact(p, k, i, j, &mut data.state[lk * stride..(lk + 1) * stride]);
+                        }
                         continue;
                     }
                 }
@@ -827,25 +849,51 @@ impl PairContext<'_> {
                 kin.spring_dt = self.spring_dt;
                 let load = law.evaluate(&kin, st);
                 if !load.active {
+                    // Ended: what the history held is lost (booked by the effects).
                     data.touch[lk] = APART;
+                    losses.released += load.damping_loss + load.friction_loss;
                     continue;
                 }
                 let f = kin.normal * load.normal_force() + load.tangential;
                 let nxt = kin.normal.cross(&load.tangential);
                 sink.add(i, j, f, load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
                 data.touch[lk] = touch_value(load.sliding);
-                losses.0 += load.damping_loss;
-                losses.1 += load.friction_loss;
+                losses.damping += load.damping_loss;
+                losses.friction += load.friction_loss;
             }
         }
         self.flush(&mut queue[1 - cur], data, sink, &mut losses);
         self.flush(&mut queue[cur], data, sink, &mut losses);
-        losses
+        losses.total()
+    }
+
+    /// Drops the history `state` of the pair `k` = (i, j), whose contact ended (its
+    /// particles out of reach of its law), and returns the energy it held: the law is
+    /// evaluated once more, inactive, so that each effect books what its history held
+    /// (a sliding spring with a dashpot keeps a finite energy down to zero overlap).
+    #[cold]
+    fn end_contact(&self, p: &Bodies, k: usize, i: usize, j: usize, state: &mut [f64]) -> f64 {
+        let (li, lj) = (i - p.base, j - p.base);
+        let mut d = p.pos[li] - p.pos[lj];
+        if self.periodic {
+            d += self.shifts[self.list.images[k] as usize];
+        }
+        let law = &self.laws[self.law_index[p.kind[li] as usize * self.ntypes + p.kind[lj] as usize] as usize];
+        let (ri, rj) = (p.radius[li], p.radius[lj]);
+        let (_, m_eff) = effective(ri, rj, p.inv_mass[li], p.inv_mass[lj]);
+        let i_eff = 1.0 / (p.inv_inertia[li] + p.inv_inertia[lj]);
+        let mut kin =
+            ContactKinematics::between(d, d.norm(), ri, rj, m_eff, i_eff, &p.vel[li], &p.vel[lj], &p.omega[li], &p.omega[lj], self.dt)
+                .with_prediction([&p.vel_pred[li], &p.vel_pred[lj], &p.omega_pred[li], &p.omega_pred[lj]]);
+        kin.spring_dt = self.spring_dt;
+        let load = law.evaluate(&kin, &mut state[..law.state_len()]);
+        state.fill(0.0);
+        if load.active { 0.0 } else { load.damping_loss + load.friction_loss }
     }
 
     /// Evaluates the pending batch and adds its contacts' forces, in lane order.
     #[inline(always)]
-    fn flush(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut (f64, f64)) {
+    fn flush(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut Losses) {
         if pending.len == 0 {
             return;
         }
@@ -860,14 +908,15 @@ impl PairContext<'_> {
             }
             if !b.active[l] {
                 data.touch[lk] = APART;
+                losses.released += b.released_energy(l, self.rolling, self.dt);
                 continue;
             }
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
             let f = v(&b.force);
             sink.add(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j));
             data.touch[lk] = touch_value(b.sliding[l]);
-            losses.0 += b.damping_loss[l];
-            losses.1 += b.friction_loss[l];
+            losses.damping += b.damping_loss[l];
+            losses.friction += b.friction_loss[l];
         }
         pending.len = 0;
     }

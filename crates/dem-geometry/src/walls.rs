@@ -391,6 +391,10 @@ struct Hist {
     used: bool,
     normal: Vec3,
     state: [f64; MAX_STATE],
+    /// Energy the history held after its last evaluation [J] (`ContactLaw::history_energy`),
+    /// lost when the contact ends and the history is dropped.
+    #[serde(default)]
+    held: f64,
 }
 
 struct WallRt {
@@ -767,7 +771,7 @@ fn particle_walls(
                 }
             }
             let k = best.unwrap_or_else(|| {
-                hist.push(Hist { wall: wi as u32, used: false, normal: t.normal, state: [0.0; MAX_STATE] });
+                hist.push(Hist { wall: wi as u32, used: false, normal: t.normal, state: [0.0; MAX_STATE], held: 0.0 });
                 hist.len() - 1
             });
             let h = &mut hist[k];
@@ -806,8 +810,11 @@ fn particle_walls(
             acc.power += fc.dot(&vc) + load.rolling_torque.dot(&w.pose.omega);
             acc.dissipated += load.damping_loss + load.friction_loss;
             acc.stored += law.stored_energy(&kin, st, &load);
+            h.held = law.history_energy(&kin, st, &load);
         }
     }
+    // Contacts that ended: what their springs held at the last step is lost.
+    acc.dissipated += hist.iter().filter(|h| !h.used).map(|h| h.held).sum::<f64>();
     hist.retain(|h| h.used);
 }
 

@@ -217,6 +217,35 @@ impl ContactBatch {
         self.inv_inertia_sum[l] = p.inv_inertia_sum;
     }
 
+    /// The energy the springs of lane `l` held at the last step, lost when its contact
+    /// ended (an inactive lane drops its history): the inactive branches of
+    /// `mindlin.rs` and `epsd2.rs`, in their operations. Rare, so kept out of the kernel.
+    pub fn released_energy(&self, l: usize, rolling: BatchRolling, dt: f64) -> f64 {
+        let v = |a: &Lanes3| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        let (delta, r_i, r_j) = (v(&self.delta), self.r_i[l], self.r_j[l]);
+        let distance = delta.norm();
+        let normal = delta * (1.0 / distance);
+        let overlap = r_i + r_j - distance;
+        let (lever_i, lever_j) = (r_i - 0.5 * overlap, r_j - 0.5 * overlap);
+        let v_rel = v(&self.dv) - (v(&self.w_i) * lever_i + v(&self.w_j) * lever_j).cross(&normal);
+        let v_n = v_rel.dot(&normal);
+        let r_eff = self.r_eff[l];
+        let st = |c: usize| self.state[c][l];
+        let old = st(0) * st(0) + st(1) * st(1) + st(2) * st(2);
+        if old <= 0.0 {
+            // No tangential history, so no stiffness for the rolling spring either.
+            return 0.0;
+        }
+        let stiffness_before = 8.0 * self.g_eff[l] * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
+        let mut released = 0.0 + 0.5 * stiffness_before * old;
+        let kr = stiffness_before * r_eff * r_eff;
+        let old_r = st(3) * st(3) + st(4) * st(4) + st(5) * st(5);
+        if rolling == BatchRolling::Epsd2 && old_r > 0.0 && kr > 0.0 {
+            released += 0.5 * old_r / kr;
+        }
+        released
+    }
+
     /// The tangential force of lane `l` [N].
     pub fn tangential(&self, l: usize) -> Vec3 {
         Vec3::new(self.tangential[0][l], self.tangential[1][l], self.tangential[2][l])
@@ -387,8 +416,14 @@ impl ContactBatch {
                     let old = ox3 * ox3 + oy3 * oy3 + oz3 * oz3;
                     let (mx, my, mz) = in_tangent_plane(ox3, oy3, oz3, nx, ny, nz);
                     let kr = stiffness * r_eff * r_eff;
-                    let inv_kr = if kr > 0.0 { 1.0 / kr } else { 0.0 };
+                    let kr_before = stiffness_before * r_eff * r_eff;
+                    let kr_before = if kr_before > 0.0 { kr_before } else { kr };
+                    let inv_both = if kr > 0.0 { 1.0 / (kr * kr_before) } else { 0.0 };
+                    let (inv_kr, inv_kr_before) = (kr_before * inv_both, kr * inv_both);
                     let spring_before = 0.5 * old * inv_kr;
+                    if old > 0.0 {
+                        friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
+                    }
                     let krdt = kr * spring_dt;
                     let (mx, my, mz) = (mx - wx * krdt, my - wy * krdt, mz - wz * krdt);
                     let cap = mu_r * r_eff * friction_load;
@@ -396,7 +431,7 @@ impl ContactBatch {
                     let rolls = m2 > cap * cap;
                     let scale = if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
                     let (mx, my, mz) = if rolls { (mx * scale, my * scale, mz * scale) } else { (mx, my, mz) };
-                    let spring_after = 0.5 * cap * cap * inv_kr;
+                    let spring_after = 0.5 * (mx * mx + my * my + mz * mz) * inv_kr;
                     let (px, py, pz) = (
                         self.w_i_pred[0][l] - self.w_j_pred[0][l],
                         self.w_i_pred[1][l] - self.w_j_pred[1][l],
@@ -404,10 +439,7 @@ impl ContactBatch {
                     );
                     let pn = nx * px + ny * py + nz * pz;
                     let (px, py, pz) = (px - nx * pn, py - ny * pn, pz - nz * pn);
-                    let loss = (spring_before - (mx * px + my * py + mz * pz) * dt - spring_after).max(0.0);
-                    if rolls {
-                        friction_loss += loss;
-                    }
+                    friction_loss += spring_before - (mx * px + my * py + mz * pz) * dt - spring_after;
                     state_r = (mx, my, mz);
                     (rtx, rty, rtz) = (0.0 + mx, 0.0 + my, 0.0 + mz);
                 }

@@ -73,7 +73,9 @@ pub trait ContactEffect: Send + Sync + std::fmt::Debug {
     /// is held (set-up, `Simulation::contacts`). An effect that caps its force so
     /// that the stored spring carries all of it sets [`ContactLoad::sliding`], so that
     /// a later evaluation of the same history can leave the dashpot out and give the
-    /// same force.
+    /// same force. Called for a contact that ended too (`load.active` false, after
+    /// which the law zeroes the history): an effect whose history holds energy books it
+    /// in `load.friction_loss` then.
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad);
 
     /// Rewrites `state` for the same contact seen with i and j exchanged (after a

@@ -266,6 +266,23 @@ impl ContactLaw {
         }
     }
 
+    /// The part of [`stored_energy`](Self::stored_energy) held by the contact's history
+    /// (its springs) [J]: what is lost when the history is dropped. A caller that drops
+    /// histories without evaluating them ended (walls) books this from the last step.
+    pub fn history_energy(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
+        if !load.active {
+            return 0.0;
+        }
+        if let Some(f) = &self.fast {
+            let rolling = match &f.rolling {
+                FastRolling::Epsd2(r) => r.stored_energy(k, &state[3..6], load),
+                _ => 0.0,
+            };
+            return f.tangential.stored_energy(k, &state[..3], load) + rolling;
+        }
+        self.slots.iter().filter(|s| s.len > 0).map(|s| s.effect.stored_energy(k, &state[s.offset..s.offset + s.len], load)).sum()
+    }
+
     /// Elastic energy held in the contact, given the load `evaluate` returned [J].
     /// Walls book it for every wall contact each step, so the core law sums it with
     /// static dispatch too (the same terms in the same order as the effect list).

@@ -21,6 +21,10 @@ pub struct ContactLoad {
     pub normal_stiffness: f64,
     /// Tangential stiffness [N/m] of the tangential stage (read by EPSD2).
     pub tangential_stiffness: f64,
+    /// The tangential stiffness at the overlap of the last step [N/m]: springs whose
+    /// stiffness follows the overlap book the energy that change moves (EPSD2), and a
+    /// contact that ended books what its springs held with it.
+    pub tangential_stiffness_before: f64,
     /// Normal load friction and rolling must use, when a cohesion model prescribes one
     /// (otherwise |elastic + damping + cohesion|).
     pub friction_load_override: Option<f64>,

@@ -27,11 +27,17 @@ impl ContactEffect for Epsd2Rolling {
 
     #[inline(always)]
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
-        if !load.active {
-            return;
-        }
         let mut m = Vec3::new(state[0], state[1], state[2]);
         let old = m.norm_squared();
+        if !load.active {
+            // The contact ended and its history is dropped: the energy the spring held at
+            // the last step (with the stiffness the tangential stage had then) is lost.
+            let kr = load.tangential_stiffness_before * k.r_eff * k.r_eff;
+            if old > 0.0 && kr > 0.0 {
+                load.friction_loss += 0.5 * old / kr;
+            }
+            return;
+        }
         if old > 0.0 {
             m -= k.normal * k.normal.dot(&m);
             let new = m.norm_squared();
@@ -41,19 +47,31 @@ impl ContactEffect for Epsd2Rolling {
         }
         let w = k.omega_rel - k.normal * k.normal.dot(&k.omega_rel);
         let kr = load.tangential_stiffness * k.r_eff * k.r_eff;
-        let inv_kr = if kr > 0.0 { 1.0 / kr } else { 0.0 };
+        // k_r at the last step's overlap (k_r itself where there is none), and both
+        // reciprocals from one division (the batch kernel is bound by its divider).
+        let kr_before = load.tangential_stiffness_before * k.r_eff * k.r_eff;
+        let kr_before = if kr_before > 0.0 { kr_before } else { kr };
+        let inv_both = if kr > 0.0 { 1.0 / (kr * kr_before) } else { 0.0 };
+        let (inv_kr, inv_kr_before) = (kr_before * inv_both, kr * inv_both);
         let spring_before = 0.5 * old * inv_kr;
+        // The spring keeps its torque while k_r follows the overlap, so its energy
+        // 1/2 |M|^2 / k_r changes with no work done: booked, as in `mindlin.rs`.
+        if old > 0.0 {
+            load.friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
+        }
         m -= w * (kr * k.spring_dt);
         let cap = self.rolling_friction * k.r_eff * load.friction_load();
         let m2 = m.norm_squared();
         if m2 > cap * cap {
-            // Fully mobilised: the work of the relative rolling (-M.w dt) that the spring
-            // does not keep is lost to rolling friction.
+            // Fully mobilised: the spring is capped.
             m *= if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
-            let spring_after = 0.5 * cap * cap * inv_kr;
-            let w_pred = k.omega_rel_pred - k.normal * k.normal.dot(&k.omega_rel_pred);
-            load.friction_loss += (spring_before - m.dot(&w_pred) * k.dt - spring_after).max(0.0);
         }
+        // The work of the relative rolling (-M.w dt) that the spring does not keep is
+        // lost to rolling friction: while mobilised, and the 1/2 k_r |w dt|^2 the
+        // explicit update gives away each step below the cap (as in `mindlin.rs`).
+        let spring_after = 0.5 * (m.x * m.x + m.y * m.y + m.z * m.z) * inv_kr;
+        let w_pred = k.omega_rel_pred - k.normal * k.normal.dot(&k.omega_rel_pred);
+        load.friction_loss += spring_before - m.dot(&w_pred) * k.dt - spring_after;
         state[0] = m.x;
         state[1] = m.y;
         state[2] = m.z;

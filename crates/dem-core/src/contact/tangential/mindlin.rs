@@ -34,6 +34,14 @@ fn yes() -> bool {
     true
 }
 
+impl MindlinTangential {
+    /// S_t = 8 G* sqrt(R* overlap), 0 apart.
+    #[inline(always)]
+    fn stiffness(&self, r_eff: f64, overlap: f64) -> f64 {
+        8.0 * self.g_eff * (r_eff * overlap.max(0.0)).sqrt()
+    }
+}
+
 impl ContactEffect for MindlinTangential {
     fn state_len(&self) -> usize {
         3
@@ -41,12 +49,20 @@ impl ContactEffect for MindlinTangential {
 
     #[inline(always)]
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        let mut s = Vec3::new(state[0], state[1], state[2]);
+        let old = s.norm_squared();
+        // The stiffness at the overlap of the last step.
+        let stiffness_before = self.stiffness(k.r_eff, k.overlap + k.v_n * k.dt);
+        load.tangential_stiffness_before = stiffness_before;
         if !load.active {
+            // The contact ended and its history is dropped (`ContactLaw::evaluate`): the
+            // energy the spring held at the last step is lost to friction.
+            if old > 0.0 {
+                load.friction_loss += 0.5 * stiffness_before * old;
+            }
             return;
         }
-        let mut s = Vec3::new(state[0], state[1], state[2]);
         // Keep the history in the current tangent plane, preserving its length.
-        let old = s.norm_squared();
         if old > 0.0 {
             s -= k.normal * k.normal.dot(&s);
             let new = s.norm_squared();
@@ -54,15 +70,13 @@ impl ContactEffect for MindlinTangential {
                 s *= (old / new).sqrt();
             }
         }
-        let stiffness = 8.0 * self.g_eff * (k.r_eff * k.overlap.max(0.0)).sqrt();
+        let stiffness = self.stiffness(k.r_eff, k.overlap);
         let spring_before = 0.5 * stiffness * old;
         // The total-form spring changes its energy when S_t follows the overlap, with no
         // work done (Mindlin in the EDEM/LIGGGHTS form is not conservative); that exchange,
         // 1/2 (S_t,old - S_t) |delta_t|^2 with the overlap of the last step, is booked here
         // so the budget balances (negative while loading).
         if old > 0.0 {
-            let overlap_before = (k.overlap + k.v_n * k.dt).max(0.0);
-            let stiffness_before = 8.0 * self.g_eff * (k.r_eff * overlap_before).sqrt();
             load.friction_loss += 0.5 * (stiffness_before - stiffness) * old;
         }
         s += k.v_t * k.spring_dt;
