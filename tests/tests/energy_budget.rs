@@ -99,3 +99,28 @@ fn damped_sliding_wall_impact_balances_to_second_order() {
         .collect();
     assert_second_order("wall impact", &errors, 2e-5);
 }
+
+#[test]
+fn set_up_leaves_wall_springs_unloaded() {
+    // A glass bead (R = 1 mm) created 100 nm into a rigid Q235 plane while sliding along
+    // it at 0.2 m/s, frictional (mu = 0.5): adding the walls computes the first forces
+    // but must not load the tangential spring (no spring increment at a fixed state,
+    // as for pairs), so the walls hold the Hertz normal spring's energy alone,
+    // (8/15) E* sqrt(R) delta^(5/2) with E* = E / (1 - nu^2) of the bead (rigid wall,
+    // physics reference 1.1 and 1.2; Johnson 1985, ch. 4). One step's spring
+    // (0.2 m/s x 1e-7 s) would add 6.7 %.
+    let (r, delta) = (1e-3, 1e-7);
+    for restitution in [1.0, 0.5] {
+        let b = SceneBuilder::new()
+            .material(&GLASS)
+            .material(&Q235)
+            .interaction(&GLASS, &Q235, restitution, 0.5, 0.0)
+            .interaction(&GLASS, &GLASS, restitution, 0.5, 0.0)
+            .dt(1e-7)
+            .sphere("glass", r, [0.0, 0.0, r - delta], [0.2, 0.0, 0.0]);
+        let (sim, _) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
+        let expected = 8.0 / 15.0 * e_rigid(&GLASS) * r.sqrt() * delta.powf(2.5);
+        let stored = sim.energy().provider_stored;
+        assert!(rel_err(stored, expected) < 1e-6, "e = {restitution}: walls hold {stored:e} J, Hertz normal spring {expected:e} J");
+    }
+}

@@ -15,6 +15,11 @@ pub struct StepContext {
     pub time: f64,
     /// Time step [s].
     pub dt: f64,
+    /// How far contact springs advance in this evaluation [s]
+    /// ([`ContactKinematics::spring_dt`](crate::ContactKinematics::spring_dt)): `dt` in
+    /// a step, 0 where the forces are computed at a fixed state (set-up, a provider
+    /// added, a particle moved), so that such a call does not load them.
+    pub spring_dt: f64,
 }
 
 /// Energy held, lost and put in by a provider, for the energy budget [J].

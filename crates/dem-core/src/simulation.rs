@@ -670,20 +670,24 @@ impl Simulation {
             self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
             *t = STICKING;
         }
-        self.provider_forces();
+        self.provider_forces(Springs::Hold);
         self.gather(false);
     }
 
     /// Forces of the providers (walls, bonds), added straight onto the contact sums.
     /// The sums are lent to the providers, so `particles.force`/`torque` are empty for
     /// the duration of `add_forces` (they are incomplete then anyway).
-    fn provider_forces(&mut self) {
+    fn provider_forces(&mut self, springs: Springs) {
         if self.providers.is_empty() {
             return;
         }
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
-        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt };
+        let spring_dt = match springs {
+            Springs::Advance => self.dt,
+            Springs::Hold => 0.0,
+        };
+        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt, spring_dt };
         for prov in self.providers.iter_mut() {
             if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque) {
                 eprintln!("warning: provider {}: {e}", prov.name());
@@ -815,7 +819,7 @@ impl Simulation {
     /// second half kick, the clock and the providers' `after_step`.
     fn finish_step(&mut self, t3: Instant) -> Result<(), RunError> {
         let dt = self.dt;
-        self.provider_forces();
+        self.provider_forces(Springs::Advance);
         let t4 = Instant::now();
         let bad = self.gather(true);
         let t5 = Instant::now();
@@ -825,7 +829,7 @@ impl Simulation {
         tm.steps += 1;
         self.step += 1;
         self.time += dt;
-        let ctx = StepContext { step: self.step, time: self.time, dt };
+        let ctx = StepContext { step: self.step, time: self.time, dt, spring_dt: dt };
         for prov in self.providers.iter_mut() {
             prov.after_step(&ctx, &self.particles)?;
         }

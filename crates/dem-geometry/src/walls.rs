@@ -719,7 +719,7 @@ fn particle_walls(
     walls: &[WallRt],
     p: &Particles,
     i: usize,
-    dt: f64,
+    ctx: &StepContext,
     pred: Option<(&Vec3, &Vec3)>,
     f: &mut Vec3,
     tq: &mut Vec3,
@@ -731,6 +731,7 @@ fn particle_walls(
         hist.clear();
         return;
     }
+    let dt = ctx.dt;
     let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
@@ -777,7 +778,7 @@ fn particle_walls(
             let h = &mut hist[k];
             h.normal = t.normal;
             let vc = w.pose.velocity + w.pose.omega.cross(&(t.point - centre));
-            let kin = ContactKinematics::against_wall(
+            let mut kin = ContactKinematics::against_wall(
                 t.normal * t.distance,
                 t.distance,
                 r,
@@ -793,11 +794,19 @@ fn particle_walls(
                 let (v_pred, w_pred) = prediction.get_or_insert_with(predict);
                 [v_pred, &vc, w_pred, &w.pose.omega]
             });
+            // A fixed-state evaluation (set-up) holds the springs, and keeps the history
+            // as it was where the cap clips a spring for the force (as the pairs do).
+            kin.spring_dt = ctx.spring_dt;
+            let kept = h.state;
             let st = &mut h.state[..law.state_len()];
             let load = law.evaluate(&kin, st);
             if !load.active {
                 continue;
             }
+            if ctx.spring_dt == 0.0 {
+                h.state = kept;
+            }
+            let st = &h.state[..law.state_len()];
             h.used = true;
             let fc = kin.normal * load.normal_force() + load.tangential;
             let nxt = kin.normal.cross(&load.tangential);
@@ -919,7 +928,7 @@ impl ForceProvider for Walls {
                         }
                     }
                     let pred = if have_pred { Some((&pf[i], &pt[i])) } else { None };
-                    particle_walls(walls, particles, i, dt, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
+                    particle_walls(walls, particles, i, ctx, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
                 }
                 acc
             })
@@ -939,7 +948,9 @@ impl ForceProvider for Walls {
             self.loads[k] = LoadCell { force: total.force[k], torque: total.torque[k], contacts: total.contacts[k] };
         }
         self.energy.stored = total.stored;
-        if ctx.step > self.last_step {
+        // Losses and work are booked once per step, by the evaluation that advances it
+        // (not by one at a fixed state: set-up, a provider added, a particle moved).
+        if ctx.spring_dt > 0.0 && ctx.step > self.last_step {
             self.last_step = ctx.step;
             self.energy.work_in += total.power * dt;
             self.energy.dissipated += total.dissipated;
