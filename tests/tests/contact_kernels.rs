@@ -422,6 +422,9 @@ fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6]
             prop_assert_eq!(batch.state_out[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
         }
         if !load.active {
+            // A contact that ended: what its springs held, as the effects book it.
+            let released = load.damping_loss + load.friction_loss;
+            prop_assert_eq!(batch.released_energy(l, rolling, dt).to_bits(), released.to_bits(), "lane {}: released energy", l);
             continue;
         }
         prop_assert_eq!(batch.sliding[l], load.sliding, "lane {}: sliding", l);
@@ -457,20 +460,25 @@ fn vec3_in(r: f64) -> impl Strategy<Value = Vec3> {
     (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
 }
 
-/// A random pair: overlaps from -2 % to 5 % of the smaller radius, any direction,
-/// velocities and spins, and a history that is zero, small or large.
+/// A random pair: overlaps from -2 % to 5 % of the smaller radius (a quarter of them
+/// 10,000 times closer to touching), any direction,
+/// velocities and spins, and tangential and rolling histories each zero, small or large.
 fn pair_input() -> impl Strategy<Value = (PairInput, [f64; 6])> {
     (
-        (1e-4f64..1e-2, 1e-4f64..1e-2, -0.02f64..0.05, vec3_in(1.0)),
+        (1e-4f64..1e-2, 1e-4f64..1e-2, -0.02f64..0.05, vec3_in(1.0), 0usize..4),
         (vec3_in(2.0), vec3_in(50.0), vec3_in(50.0), vec3_in(2.0), vec3_in(50.0), vec3_in(50.0)),
-        (0usize..3, vec3_in(1e-4), vec3_in(1e-3)),
+        (0usize..3, 0usize..3, vec3_in(1e-4), vec3_in(1e-3)),
     )
-        .prop_map(|((r_i, r_j, rel, dir), (dv, w_i, w_j, dvp, wip, wjp), (h, s, m))| {
+        .prop_map(|((r_i, r_j, rel, dir, near), (dv, w_i, w_j, dvp, wip, wjp), (h, hr, s, m))| {
+            // One pair in four within a step's travel of touching: contacts that end there
+            // release what their springs held with the stiffness of the last step.
+            let rel = if near == 0 { rel * 1e-4 } else { rel };
             let dir = if dir.norm() > 1e-3 { dir.normalize() } else { Vec3::z() };
             let delta = dir * (r_i + r_j - rel * r_i.min(r_j));
             let (m_i, m_j) = (GLASS.sphere_mass(r_i), GLASS.sphere_mass(r_j));
-            let scale = [0.0, 1e-3, 1.0][h];
-            let state = [s.x, s.y, s.z, m.x, m.y, m.z].map(|x| x * scale);
+            // Tangential and rolling histories scaled apart (either may be zero alone).
+            let (scale, scale_r) = ([0.0, 1e-3, 1.0][h], [0.0, 1e-3, 1.0][hr]);
+            let state = [s.x * scale, s.y * scale, s.z * scale, m.x * scale_r, m.y * scale_r, m.z * scale_r];
             let input = PairInput {
                 delta,
                 r_i,

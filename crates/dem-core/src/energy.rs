@@ -17,7 +17,9 @@ pub struct EnergyBudget {
     pub contact_elastic: f64,
     /// Energy dissipated so far by viscous damping in contacts.
     pub dissipated_damping: f64,
-    /// Energy dissipated so far by sliding and rolling friction in contacts.
+    /// Energy dissipated so far by sliding and rolling friction in contacts, with what
+    /// the springs of ended contacts held and the exchanges of springs whose stiffness
+    /// follows the overlap ([`ContactLoad::friction_loss`](crate::ContactLoad::friction_loss)).
     pub dissipated_friction: f64,
     /// Energy stored by force providers (walls, bonds).
     pub provider_stored: f64,

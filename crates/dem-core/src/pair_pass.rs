@@ -221,7 +221,9 @@ fn touch_value(sliding: bool) -> u8 {
 
 /// Energy dissipated in a pass over pairs [J]: by the dashpots, by friction, and what
 /// the springs of contacts that ended held, summed apart so that every path (batched or
-/// pair by pair) adds the same terms in the same order.
+/// pair by pair) adds the same terms in the same order. (Not quite always: a contact
+/// the batched loop's distance test keeps but the kernel finds apart, a rounding case,
+/// adds its term at its batch's flush, after the ended pairs of later segments.)
 #[derive(Clone, Copy, Debug, Default)]
 struct Losses {
     damping: f64,
@@ -886,9 +888,13 @@ impl PairContext<'_> {
             ContactKinematics::between(d, d.norm(), ri, rj, m_eff, i_eff, &p.vel[li], &p.vel[lj], &p.omega[li], &p.omega[lj], self.dt)
                 .with_prediction([&p.vel_pred[li], &p.vel_pred[lj], &p.omega_pred[li], &p.omega_pred[lj]]);
         kin.spring_dt = self.spring_dt;
-        let load = law.evaluate(&kin, &mut state[..law.state_len()]);
+        let st = &mut state[..law.state_len()];
+        let load = law.evaluate(&kin, st);
+        // Active only where rounding puts the pair on both sides of touching (the cut
+        // here against the law's own test): what the history holds is dropped anyway.
+        let released = if load.active { law.history_energy(&kin, st, &load) } else { load.damping_loss + load.friction_loss };
         state.fill(0.0);
-        if load.active { 0.0 } else { load.damping_loss + load.friction_loss }
+        released
     }
 
     /// Evaluates the pending batch and adds its contacts' forces, in lane order.

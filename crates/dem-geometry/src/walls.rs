@@ -801,6 +801,9 @@ fn particle_walls(
             let st = &mut h.state[..law.state_len()];
             let load = law.evaluate(&kin, st);
             if !load.active {
+                // Apart (a law with reach): the history is zeroed, and what it held is
+                // lost now, not when the entry is dropped (another touch may take it).
+                acc.dissipated += std::mem::take(&mut h.held);
                 continue;
             }
             if ctx.spring_dt == 0.0 {

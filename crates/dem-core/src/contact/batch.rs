@@ -163,7 +163,9 @@ pub struct ContactBatch {
     tangential: Lanes3,
     /// Energy dissipated by the dashpots this step [J].
     pub damping_loss: Lanes,
-    /// Energy dissipated by friction (sliding and rolling) this step [J].
+    /// Energy dissipated by friction (sliding and rolling) this step [J], as
+    /// [`ContactLoad::friction_loss`](crate::contact::ContactLoad::friction_loss); for an
+    /// inactive lane see [`released_energy`](Self::released_energy).
     pub friction_loss: Lanes,
 }
 
@@ -232,12 +234,11 @@ impl ContactBatch {
         let r_eff = self.r_eff[l];
         let st = |c: usize| self.state[c][l];
         let old = st(0) * st(0) + st(1) * st(1) + st(2) * st(2);
-        if old <= 0.0 {
-            // No tangential history, so no stiffness for the rolling spring either.
-            return 0.0;
-        }
         let stiffness_before = 8.0 * self.g_eff[l] * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
-        let mut released = 0.0 + 0.5 * stiffness_before * old;
+        let mut released = 0.0;
+        if old > 0.0 {
+            released += 0.5 * stiffness_before * old;
+        }
         let kr = stiffness_before * r_eff * r_eff;
         let old_r = st(3) * st(3) + st(4) * st(4) + st(5) * st(5);
         if rolling == BatchRolling::Epsd2 && old_r > 0.0 && kr > 0.0 {

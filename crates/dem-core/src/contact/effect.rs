@@ -73,9 +73,11 @@ pub trait ContactEffect: Send + Sync + std::fmt::Debug {
     /// is held (set-up, `Simulation::contacts`). An effect that caps its force so
     /// that the stored spring carries all of it sets [`ContactLoad::sliding`], so that
     /// a later evaluation of the same history can leave the dashpot out and give the
-    /// same force. Called for a contact that ended too (`load.active` false, after
-    /// which the law zeroes the history): an effect whose history holds energy books it
-    /// in `load.friction_loss` then.
+    /// same force. Called with `load.active` false too, for a contact that ended or
+    /// never formed (a law with reach, a wall touch); the law then zeroes the history,
+    /// so an effect whose history holds energy books it in `load.friction_loss`. A
+    /// tangential effect sets `load.tangential_stiffness_before` either way (EPSD2 reads
+    /// it).
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad);
 
     /// Rewrites `state` for the same contact seen with i and j exchanged (after a

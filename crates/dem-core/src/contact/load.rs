@@ -8,8 +8,8 @@ use crate::math::Vec3;
 /// are couples).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactLoad {
-    /// True while the contact carries load (set by the normal or cohesion stage);
-    /// later stages reset their history when it is false.
+    /// True while the contact carries load (set by the normal or cohesion stage). When
+    /// it is false the effects book what their history held and the law zeroes it.
     pub active: bool,
     /// Elastic normal force along n, positive = repulsive [N].
     pub normal_elastic: f64,
@@ -38,7 +38,9 @@ pub struct ContactLoad {
     pub rolling_torque: Vec3,
     /// Energy dissipated by viscous damping in this contact during this step [J].
     pub damping_loss: f64,
-    /// Energy dissipated by sliding and rolling friction during this step [J].
+    /// Energy dissipated by sliding and rolling friction during this step [J], with what
+    /// the springs of a contact that ended held and the energy a spring's stiffness
+    /// change moves (negative while a contact loads: not every term is positive).
     pub friction_loss: f64,
 }
 

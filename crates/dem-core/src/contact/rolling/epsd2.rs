@@ -58,6 +58,12 @@ impl ContactEffect for Epsd2Rolling {
         // 1/2 |M|^2 / k_r changes with no work done: booked, as in `mindlin.rs`.
         if old > 0.0 {
             load.friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
+            if kr == 0.0 && load.tangential_stiffness_before > 0.0 {
+                // Touching no more but held (cohesion at negative overlap): the spring
+                // loses its stiffness, and the energy it held. Never on the batch
+                // kernel's lanes, which all overlap.
+                load.friction_loss += 0.5 * old / (load.tangential_stiffness_before * k.r_eff * k.r_eff);
+            }
         }
         m -= w * (kr * k.spring_dt);
         let cap = self.rolling_friction * k.r_eff * load.friction_load();
