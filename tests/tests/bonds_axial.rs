@@ -89,3 +89,17 @@ fn axial_chain_static_elongation_bpm1() {
     eprintln!("BPM-1 elongation {elong:e} m (expected {expected:e})");
     assert!((elong / expected - 1.0).abs() < 1e-6, "elongation {elong:e} vs {expected:e}");
 }
+
+#[test]
+fn set_up_leaves_the_bond_unloaded() {
+    // Frozen sphere at the origin, heavy sphere just touching at L and moving apart at
+    // 1 mm/s: a bond is stress-free at creation (physics reference 7, item 12), and
+    // computing the first forces must not advance it either (no increment at a fixed
+    // state, as for contacts), so the moving sphere feels nothing. One step's increment
+    // would be S_n A v dt = 1.57e8 x 1e-3 x 1e-8 = 1.6e-3 N.
+    let bodies = [Body { frozen: true, ..Body::at([0.0; 3]) }, Body { vel: [1e-3, 0.0, 0.0], heavy: true, ..Body::at([L, 0.0, 0.0]) }];
+    let (sim, bonds) = bonded(&bodies, 1e-8, 1, strong_params(), 0.0);
+    assert_eq!(bonds.lock().len(), 1);
+    let f = sim.particles().force[sim.index_of(1).unwrap()];
+    assert_eq!(f, Vec3::zeros(), "no force on the moving sphere after set-up, got {f:?}");
+}

@@ -660,9 +660,11 @@ impl BondSet {
         if w2 > 0.0 { Some((2.0 / w2.sqrt(), "bond stiffness (2/omega_max, Gershgorin bound of the bonded network)".into())) } else { None }
     }
 
-    /// Bond loads of the step being computed into `next` (and `damp`), one chunk.
+    /// Bond loads of the step being computed into `next` (and `damp`), one chunk. The
+    /// stored loads advance over `spring_dt` ([`StepContext::spring_dt`]: `dt` in a
+    /// step, 0 at set-up, where they hold), the damping loss books over `dt`.
     #[allow(clippy::too_many_arguments)]
-    fn chunk(&self, k0: usize, next: &mut [Load], mut damp: Option<&mut [Load]>, p: &Particles, dt: f64) -> ChunkOut {
+    fn chunk(&self, k0: usize, next: &mut [Load], mut damp: Option<&mut [Load]>, p: &Particles, dt: f64, spring_dt: f64) -> ChunkOut {
         let mut out = ChunkOut::default();
         let beta = self.damping_ratio;
         for o in 0..next.len() {
@@ -682,9 +684,9 @@ impl BondSet {
             let n = g.n;
             let (va, vb, wa, wb) = (&p.vel[a], &p.vel[b], &p.omega[a], &p.omega[b]);
             // Axis of the last step, from the drift x_new = x_old + v dt undone.
-            let d0 = (p.pos[a] - p.pos[b]) - (va - vb) * dt;
+            let d0 = (p.pos[a] - p.pos[b]) - (va - vb) * spring_dt;
             let n0 = d0 / d0.norm();
-            let phi = 0.5 * (wa + wb).dot(&n) * dt;
+            let phi = 0.5 * (wa + wb).dot(&n) * spring_dt;
             let old = &self.state[k];
             let f_rot = spin(&n, phi, &rotate_between(&n0, &n, &old.f));
             let m_rot = spin(&n, phi, &rotate_between(&n0, &n, &old.m));
@@ -696,8 +698,8 @@ impl BondSet {
             let wt = w_rel - n * wn;
             let q = &self.params[k];
             let (kax, ksh, ktor, kb) = (q.k_axial(), q.k_shear(), q.k_twist(), q.k_bend());
-            let f = f_rot - n * (kax * vn * dt) - vt * (ksh * dt);
-            let m = m_rot - n * (ktor * wn * dt) - wt * (kb * dt);
+            let f = f_rot - n * (kax * vn * spring_dt) - vt * (ksh * spring_dt);
+            let m = m_rot - n * (ktor * wn * spring_dt) - wt * (kb * spring_dt);
             let load = Load { f, m };
             let d = decompose(&load, &n, q);
             let rs = d.normal_stress / q.sigma_c;
@@ -757,7 +759,7 @@ impl ForceProvider for BondSet {
     }
 
     fn add_forces(&mut self, ctx: &StepContext, p: &Particles, force: &mut [Vec3], torque: &mut [Vec3]) -> Result<(), RunError> {
-        let dt = ctx.dt;
+        let (dt, spring_dt) = (ctx.dt, ctx.spring_dt);
         if self.csr_off.len() != p.len() + 1 {
             self.build_csr(p.len());
         }
@@ -765,12 +767,12 @@ impl ForceProvider for BondSet {
         let mut damp = std::mem::take(&mut self.damp);
         let this = &*self;
         let outs: Vec<ChunkOut> = if damp.is_empty() {
-            next.par_chunks_mut(CHUNK).enumerate().map(|(c, nx)| this.chunk(c * CHUNK, nx, None, p, dt)).collect()
+            next.par_chunks_mut(CHUNK).enumerate().map(|(c, nx)| this.chunk(c * CHUNK, nx, None, p, dt, spring_dt)).collect()
         } else {
             next.par_chunks_mut(CHUNK)
                 .zip(damp.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(c, (nx, dm))| this.chunk(c * CHUNK, nx, Some(dm), p, dt))
+                .map(|(c, (nx, dm))| this.chunk(c * CHUNK, nx, Some(dm), p, dt, spring_dt))
                 .collect()
         };
         // Gather per particle in a fixed order (its bonds in bond order).

@@ -19,8 +19,8 @@ pub struct StepContext {
     /// ([`ContactKinematics::spring_dt`](crate::ContactKinematics::spring_dt)): `dt` in
     /// a step, 0 where the forces are computed at a fixed state (set-up, a provider
     /// added, a particle moved), so that such a call does not load them. A provider
-    /// books losses and work only from calls with `spring_dt > 0`. (Bonds commit their
-    /// state in `after_step`, which fixed-state calls never reach, and ignore it.)
+    /// books losses and work only from calls with `spring_dt > 0` (bonds commit theirs
+    /// in `after_step`, which fixed-state calls never reach).
     pub spring_dt: f64,
 }
 
