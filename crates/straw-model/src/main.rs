@@ -112,7 +112,7 @@ fn run_scene(mut scene: Scene, out: &Path, resume: bool) -> Result<()> {
     let report = out.join("report.md");
     let e = summary.energy;
     let text = format!(
-        "# Run report\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| steps (this run) | {} |\n| simulated time | {:.6} s |\n| time step | {:e} s |\n| wall time | {:.2} s |\n| throughput | {:.3e} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {:.2} |\n\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{}\n```\n\nThe total (kinetic + potential + stored + dissipated - work in) was {:.6e} J at the start: it changed by {:.3e} of itself (time-integration error).\n\nFrames: `{}` (open in ParaView).\n",
+        "# Run report\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| steps (this run) | {} |\n| simulated time | {:.6} s |\n| time step | {:e} s |\n| wall time | {:.2} s |\n| throughput | {:.3e} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {:.2} |\n\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{}\n```\n\nThe total (kinetic + potential + stored + dissipated - work in) was {:.6e} J at the start: it changed by {:.3e} of itself: the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n\nFrames: `{}` (open in ParaView).\n",
         sim.particles().len(),
         summary.steps,
         summary.time,
