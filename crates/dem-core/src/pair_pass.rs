@@ -843,12 +843,7 @@ impl PairContext<'_> {
                     continue;
                 }
                 let st = &mut data.state[lk * stride..lk * stride + law.state_len()];
-                let dist = d2.sqrt();
-                let i_eff = 1.0 / (p.inv_inertia[i] + p.inv_inertia[j]);
-                let mut kin =
-                    ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[i], &p.vel[j], &p.omega[i], &p.omega[j], self.dt)
-                        .with_prediction([&p.vel_pred[i], &p.vel_pred[j], &p.omega_pred[i], &p.omega_pred[j]]);
-                kin.spring_dt = self.spring_dt;
+                let kin = self.kinematics(p, i, j, d, d2.sqrt());
                 let load = law.evaluate(&kin, st);
                 if !load.active {
                     // Ended: what the history held is lost (booked by the effects).
@@ -881,13 +876,7 @@ impl PairContext<'_> {
             d += self.shifts[self.list.images[k] as usize];
         }
         let law = &self.laws[self.law_index[p.kind[li] as usize * self.ntypes + p.kind[lj] as usize] as usize];
-        let (ri, rj) = (p.radius[li], p.radius[lj]);
-        let (_, m_eff) = effective(ri, rj, p.inv_mass[li], p.inv_mass[lj]);
-        let i_eff = 1.0 / (p.inv_inertia[li] + p.inv_inertia[lj]);
-        let mut kin =
-            ContactKinematics::between(d, d.norm(), ri, rj, m_eff, i_eff, &p.vel[li], &p.vel[lj], &p.omega[li], &p.omega[lj], self.dt)
-                .with_prediction([&p.vel_pred[li], &p.vel_pred[lj], &p.omega_pred[li], &p.omega_pred[lj]]);
-        kin.spring_dt = self.spring_dt;
+        let kin = self.kinematics(p, li, lj, d, d.norm());
         let st = &mut state[..law.state_len()];
         let load = law.evaluate(&kin, st);
         // Active only where rounding puts the pair on both sides of touching (the cut
@@ -895,6 +884,21 @@ impl PairContext<'_> {
         let released = if load.active { law.history_energy(&kin, st, &load) } else { load.damping_loss + load.friction_loss };
         state.fill(0.0);
         released
+    }
+
+    /// The kinematics of the bodies `li` and `lj` (indices into `p`) at separation `d`
+    /// (length `dist`), with the predicted velocities and this pass's spring advance:
+    /// what the per-pair path hands a law.
+    #[inline(always)]
+    fn kinematics(&self, p: &Bodies, li: usize, lj: usize, d: Vec3, dist: f64) -> ContactKinematics {
+        let (ri, rj) = (p.radius[li], p.radius[lj]);
+        let (_, m_eff) = effective(ri, rj, p.inv_mass[li], p.inv_mass[lj]);
+        let i_eff = 1.0 / (p.inv_inertia[li] + p.inv_inertia[lj]);
+        let mut kin =
+            ContactKinematics::between(d, dist, ri, rj, m_eff, i_eff, &p.vel[li], &p.vel[lj], &p.omega[li], &p.omega[lj], self.dt)
+                .with_prediction([&p.vel_pred[li], &p.vel_pred[lj], &p.omega_pred[li], &p.omega_pred[lj]]);
+        kin.spring_dt = self.spring_dt;
+        kin
     }
 
     /// Evaluates the pending batch and adds its contacts' forces, in lane order.

@@ -633,10 +633,7 @@ impl Simulation {
             stride: *stride,
             periodic: domain.any_periodic(),
             dt: *dt,
-            spring_dt: match springs {
-                Springs::Advance => *dt,
-                Springs::Hold => 0.0,
-            },
+            spring_dt: springs.dt(*dt),
             reach: search.reach,
         };
         if drift.is_none() {
@@ -683,11 +680,7 @@ impl Simulation {
         }
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
-        let spring_dt = match springs {
-            Springs::Advance => self.dt,
-            Springs::Hold => 0.0,
-        };
-        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt, spring_dt };
+        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt, spring_dt: springs.dt(self.dt) };
         for prov in self.providers.iter_mut() {
             if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque) {
                 eprintln!("warning: provider {}: {e}", prov.name());
@@ -1214,6 +1207,16 @@ impl Simulation {
 enum Springs {
     Advance,
     Hold,
+}
+
+impl Springs {
+    /// How far the springs advance with time step `dt` ([`ContactKinematics::spring_dt`]).
+    fn dt(self, dt: f64) -> f64 {
+        match self {
+            Springs::Advance => dt,
+            Springs::Hold => 0.0,
+        }
+    }
 }
 
 /// One touching contact.

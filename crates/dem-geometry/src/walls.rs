@@ -797,7 +797,7 @@ fn particle_walls(
             // A fixed-state evaluation (set-up) holds the springs, and keeps the history
             // as it was where the cap clips a spring for the force (as the pairs do).
             kin.spring_dt = ctx.spring_dt;
-            let kept = h.state;
+            let kept = (ctx.spring_dt == 0.0).then_some(h.state);
             let st = &mut h.state[..law.state_len()];
             let load = law.evaluate(&kin, st);
             if !load.active {
@@ -806,7 +806,7 @@ fn particle_walls(
                 acc.dissipated += std::mem::take(&mut h.held);
                 continue;
             }
-            if ctx.spring_dt == 0.0 {
+            if let Some(kept) = kept {
                 h.state = kept;
             }
             let st = &h.state[..law.state_len()];

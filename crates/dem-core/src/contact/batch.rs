@@ -220,31 +220,25 @@ impl ContactBatch {
     }
 
     /// The energy the springs of lane `l` held at the last step, lost when its contact
-    /// ended (an inactive lane drops its history): the inactive branches of
-    /// `mindlin.rs` and `epsd2.rs`, in their operations. Rare, so kept out of the kernel.
+    /// ended (an inactive lane drops its history): the inactive branches of the effects
+    /// themselves (`mindlin.rs`, `epsd2.rs`), on the lane's kinematics. Rare, so kept out
+    /// of the kernel.
     pub fn released_energy(&self, l: usize, rolling: BatchRolling, dt: f64) -> f64 {
+        use crate::contact::rolling::epsd2::Epsd2Rolling;
+        use crate::contact::tangential::mindlin::MindlinTangential;
+        use crate::contact::{ContactEffect, ContactKinematics, ContactLoad};
         let v = |a: &Lanes3| Vec3::new(a[0][l], a[1][l], a[2][l]);
-        let (delta, r_i, r_j) = (v(&self.delta), self.r_i[l], self.r_j[l]);
-        let distance = delta.norm();
-        let normal = delta * (1.0 / distance);
-        let overlap = r_i + r_j - distance;
-        let (lever_i, lever_j) = (r_i - 0.5 * overlap, r_j - 0.5 * overlap);
-        let v_rel = v(&self.dv) - (v(&self.w_i) * lever_i + v(&self.w_j) * lever_j).cross(&normal);
-        let v_n = v_rel.dot(&normal);
-        let r_eff = self.r_eff[l];
-        let st = |c: usize| self.state[c][l];
-        let old = st(0) * st(0) + st(1) * st(1) + st(2) * st(2);
-        let stiffness_before = 8.0 * self.g_eff[l] * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
-        let mut released = 0.0;
-        if old > 0.0 {
-            released += 0.5 * stiffness_before * old;
+        let delta = v(&self.delta);
+        let (dv, w_i, w_j) = (v(&self.dv), v(&self.w_i), v(&self.w_j));
+        // Only the geometry and the half-step velocities matter to a contact that ended.
+        let kin = ContactKinematics::between(delta, delta.norm(), self.r_i[l], self.r_j[l], 1.0, 1.0, &dv, &Vec3::zeros(), &w_i, &w_j, dt);
+        let mut state: [f64; 6] = std::array::from_fn(|c| self.state[c][l]);
+        let mut load = ContactLoad::default();
+        MindlinTangential { g_eff: self.g_eff[l], friction: 0.0, prefactor: 0.0 }.apply(&kin, &mut state[..3], &mut load);
+        if rolling == BatchRolling::Epsd2 {
+            Epsd2Rolling { rolling_friction: 0.0 }.apply(&kin, &mut state[3..], &mut load);
         }
-        let kr = stiffness_before * r_eff * r_eff;
-        let old_r = st(3) * st(3) + st(4) * st(4) + st(5) * st(5);
-        if rolling == BatchRolling::Epsd2 && old_r > 0.0 && kr > 0.0 {
-            released += 0.5 * old_r / kr;
-        }
-        released
+        load.friction_loss
     }
 
     /// The tangential force of lane `l` [N].
