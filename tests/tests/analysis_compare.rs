@@ -45,7 +45,7 @@ fn table3_relative_errors_reproduced() {
 
 #[test]
 fn example_files_compare_as_in_the_study() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../crates/dem-analysis/examples/data");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../dem-analysis/examples/data");
     let measured = MeasurementSet::read(&dir.join("study_measured.toml")).unwrap();
     let simulated = MeasurementSet::read(&dir.join("study_simulated_0.9.toml")).unwrap();
     let r = compare(&measured, &simulated, &CompareOptions::default()).unwrap();

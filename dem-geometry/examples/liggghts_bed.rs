@@ -7,7 +7,7 @@
 
 fn main() {
     let steps: u64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(2000);
-    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-cache");
+    let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench-cache");
     for threads in [1, 2] {
         let mut sim = dem_geometry::bench::liggghts_bed_settled(&cache, threads);
         sim.run_steps(200).expect("warm-up");

@@ -17,7 +17,7 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 fn cache_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/dem-bench-cache")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/dem-bench-cache")
 }
 
 fn contact_kernel(c: &mut Criterion) {
