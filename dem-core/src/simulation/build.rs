@@ -1,0 +1,185 @@
+//! Building a simulation from a scene: laws, particles, the time step, providers.
+
+use super::*;
+
+impl Simulation {
+    /// Builds a simulation: validates the scene, builds the contact laws of every pair
+    /// of particle types, generates the particles, checks the time step, builds the
+    /// pair list and computes the initial forces.
+    pub fn from_scene(scene: &Scene, registry: &EffectRegistry) -> Result<Self, ConfigError> {
+        scene.domain.validate()?;
+        let materials = MaterialTable::new(scene.materials.clone(), scene.interactions.clone())?;
+        if scene.particle_types.is_empty() {
+            return Err(ConfigError::invalid("particle_type", "none", "define at least one [[particle_type]] with a name and a material"));
+        }
+        let mut type_material = Vec::new();
+        for (k, t) in scene.particle_types.iter().enumerate() {
+            type_material.push(materials.index(&format!("particle_type[{k}].material"), &t.material)?);
+        }
+        let new = scene.generate_particles()?;
+        let ntypes = scene.particle_types.len();
+        let present: Vec<bool> = (0..ntypes).map(|t| new.iter().any(|p| p.kind as usize == t)).collect();
+        // One law per unordered pair of types that occur.
+        let mut laws = Vec::new();
+        let mut law_index = vec![u16::MAX; ntypes * ntypes];
+        for a in 0..ntypes {
+            for b in a..ntypes {
+                if !(present[a] && present[b]) {
+                    continue;
+                }
+                let (ta, tb) = (&scene.particle_types[a], &scene.particle_types[b]);
+                let pair = materials.pair(type_material[a], type_material[b], false)?;
+                let spec = scene.law_for(&ta.name, &tb.name);
+                let law = ContactLaw::build(&spec, &pair, registry, &format!("contact (types {} and {})", ta.name, tb.name))?;
+                law_index[a * ntypes + b] = laws.len() as u16;
+                law_index[b * ntypes + a] = laws.len() as u16;
+                laws.push(law);
+            }
+        }
+        let stride = laws.iter().map(|l| l.state_len()).max().unwrap_or(0);
+        let (batch, batch_rolling) = Self::batch_plan(&laws);
+        let mut particles = Particles::default();
+        for p in &new {
+            particles.push(p, materials.materials()[type_material[p.kind as usize]].density)?;
+        }
+        let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
+        let reach = laws.iter().map(|l| l.reach(r_max)).fold(0.0, f64::max);
+        let skin = match scene.run.skin {
+            Some(s) => crate::error::positive("run.skin", s)?,
+            None => 0.2 * r_max.max(f64::MIN_POSITIVE),
+        };
+        // Time-step limit.
+        let run = &scene.run;
+        crate::error::in_range("run.safety", run.safety, 1e-6, 1.0)?;
+        crate::error::positive("run.max_velocity", run.max_velocity)?;
+        let mut rayleigh = f64::INFINITY;
+        let mut r_min_type = vec![f64::INFINITY; ntypes];
+        for i in 0..particles.len() {
+            let k = particles.kind[i] as usize;
+            let m = &materials.materials()[type_material[k]];
+            rayleigh = rayleigh.min(rayleigh_time(particles.radius[i], m.density, m.shear(), m.poisson));
+            r_min_type[k] = r_min_type[k].min(particles.radius[i]);
+        }
+        let mut hertz = f64::INFINITY;
+        for a in 0..ntypes {
+            for b in a..ntypes {
+                if !(present[a] && present[b]) {
+                    continue;
+                }
+                let (ma, mb) = (&materials.materials()[type_material[a]], &materials.materials()[type_material[b]]);
+                let (ra, rb) = (r_min_type[a], r_min_type[b]);
+                let mass = |m: &crate::Material, r: f64| m.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+                let (xa, xb) = (mass(ma, ra), mass(mb, rb));
+                let pair = materials.pair(type_material[a], type_material[b], false)?;
+                hertz = hertz.min(hertz_time(xa * xb / (xa + xb), ra * rb / (ra + rb), pair.e_eff, run.max_velocity));
+            }
+        }
+        let limit = TimeStepLimit { rayleigh, hertz, providers: Vec::new(), safety: run.safety };
+        let dt = match run.dt {
+            Some(dt) => crate::error::positive("run.dt", dt)?,
+            None if limit.limit().is_finite() => limit.limit(),
+            None => return Err(ConfigError::invalid("run.dt", "missing", "give run.dt: there are no particles to derive it from")),
+        };
+        Self::check_dt(dt, &limit, run.allow_large_time_step)?;
+        let threads = if run.threads == 0 { rayon::current_num_threads() } else { run.threads };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| ConfigError::invalid("run.threads", threads, format!("could not start the thread pool: {e}")))?;
+        for (i, p) in particles.pos.iter().enumerate() {
+            if !scene.domain.contains(p) {
+                return Err(ConfigError::invalid(
+                    format!("particle {} position", particles.id[i]),
+                    format!("{:?}", crate::math::arr3(p)),
+                    "lies outside the domain; enlarge [domain] or move the particle source",
+                ));
+            }
+        }
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            domain: scene.domain,
+            gravity: vec3(scene.gravity),
+            dt,
+            time: 0.0,
+            step: 0,
+            particles,
+            frozen: Vec::new(),
+            laws,
+            law_index,
+            ntypes,
+            stride,
+            search: NeighbourSearch::new(skin, reach),
+            state: Vec::new(),
+            touch: Vec::new(),
+            schedule: Schedule::default(),
+            batch,
+            batch_rolling,
+            timings: StepTimings::default(),
+            vel_pred: Vec::new(),
+            omega_pred: Vec::new(),
+            next_far: None,
+            index_by_id: Vec::new(),
+            damping_loss: 0.0,
+            friction_loss: 0.0,
+            limit,
+            providers: Vec::new(),
+            pool: Arc::new(pool),
+            threads,
+            series: None,
+        };
+        let pool = sim.pool.clone();
+        pool.install(|| {
+            sim.rebuild()?;
+            sim.compute_forces(false);
+            Ok::<(), ConfigError>(())
+        })?;
+        Ok(sim)
+    }
+
+    /// Which laws run through the batched kernel: the core laws with the rolling model
+    /// of the first of them (laws with another rolling model run pair by pair), on CPUs
+    /// where the kernel is vectorised (`DEM_SIMD=portable` turns batching off).
+    pub(super) fn batch_plan(laws: &[ContactLaw]) -> (Vec<Option<BatchParams>>, BatchRolling) {
+        if !ContactBatch::accelerated() {
+            return (vec![None; laws.len()], BatchRolling::None);
+        }
+        let rolling = laws.iter().find_map(|l| l.batch_params()).map_or(BatchRolling::None, |(_, r)| r);
+        let batch = laws.iter().map(|l| l.batch_params().filter(|(_, r)| *r == rolling).map(|(p, _)| p)).collect();
+        (batch, rolling)
+    }
+
+    /// Runs every contact through its law's effect list, one pair at a time, instead of
+    /// the batched kernel (to check one against the other; results are bit-identical).
+    pub fn without_batching(mut self) -> Self {
+        self.batch.iter_mut().for_each(|b| *b = None);
+        self
+    }
+
+    pub(super) fn check_dt(dt: f64, limit: &TimeStepLimit, allow: bool) -> Result<(), ConfigError> {
+        if dt > limit.limit() {
+            if allow {
+                eprintln!(
+                    "warning: run.dt = {dt:e} s exceeds the stable limit {:e} s ({}); running anyway as allowed",
+                    limit.limit(),
+                    limit.reason()
+                );
+            } else {
+                return Err(ConfigError::UnstableTimeStep { dt, limit: limit.limit(), reason: limit.reason() });
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds a force provider (walls, bonds). Its time-step limit is checked against
+    /// the current step, and the forces are recomputed with it.
+    pub fn add_provider(&mut self, provider: Box<dyn ForceProvider>) -> Result<(), ConfigError> {
+        if let Some(l) = provider.stable_time_step(&self.particles) {
+            self.limit.providers.push(l);
+        }
+        Self::check_dt(self.dt, &self.limit, self.scene.run.allow_large_time_step)?;
+        self.providers.push(provider);
+        let pool = self.pool.clone();
+        pool.install(|| self.compute_forces(false));
+        Ok(())
+    }
+}

@@ -1,0 +1,159 @@
+//! Pair-list rebuilds and the contact histories they carry over.
+
+use super::*;
+
+impl Simulation {
+    /// Rebuilds the pair list: wraps periodic positions, reorders particles by cell
+    /// and carries every contact's history over by the ids of its two particles.
+    pub(super) fn rebuild(&mut self) -> Result<(), ConfigError> {
+        let n = self.particles.len();
+        for x in self.particles.pos.iter_mut() {
+            self.domain.wrap(x);
+        }
+        let saved = self.histories_by_id();
+        let old_state = std::mem::take(&mut self.state);
+        let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
+        let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
+        self.particles.permute(&order);
+        self.index_by_id = self.particles.index_of_ids();
+        if self.vel_pred.len() == n {
+            self.vel_pred = order.iter().map(|&o| self.vel_pred[o as usize]).collect();
+            self.omega_pred = order.iter().map(|&o| self.omega_pred[o as usize]).collect();
+        }
+        for p in self.providers.iter_mut() {
+            p.on_reorder(&order, &self.particles);
+        }
+        self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
+        self.search.build(&grid, &self.domain, &self.particles.pos, &self.particles.radius, &self.frozen);
+        for p in self.providers.iter_mut() {
+            p.on_list_build(&self.particles, 0.5 * self.search.skin);
+        }
+        self.state = vec![0.0; self.search.list.len() * self.stride];
+        self.carry_histories(&saved, &old_state, |id| id);
+        self.reset_pair_buffers();
+        Ok(())
+    }
+
+    /// Every pair of the list with a history: (smaller id, larger id) -> (whether the
+    /// pair's first particle has the smaller id, pair index).
+    pub(super) fn histories_by_id(&self) -> HashMap<(ParticleId, ParticleId), (bool, usize)> {
+        let stride = self.stride;
+        let mut saved = HashMap::new();
+        if stride > 0 && !self.search.list.is_empty() {
+            let firsts = self.search.list.firsts();
+            for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+                if self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0) {
+                    let (a, b) = (self.particles.id[i as usize], self.particles.id[j as usize]);
+                    saved.insert((a.min(b), a.max(b)), (a < b, k));
+                }
+            }
+        }
+        saved
+    }
+
+    /// Copies the histories `saved` (of [`histories_by_id`](Self::histories_by_id),
+    /// pointing into `old_state`) to the pairs of the current list whose particles map
+    /// to a saved pair by `origin`, turned round where the pair's order is reversed.
+    pub(super) fn carry_histories(
+        &mut self,
+        saved: &HashMap<(ParticleId, ParticleId), (bool, usize)>,
+        old_state: &[f64],
+        origin: impl Fn(ParticleId) -> ParticleId,
+    ) {
+        let stride = self.stride;
+        if saved.is_empty() {
+            return;
+        }
+        let firsts = self.search.list.firsts();
+        for (k, (&i, &j)) in firsts.iter().zip(&self.search.list.neighbours).enumerate() {
+            let (a, b) = (origin(self.particles.id[i as usize]), origin(self.particles.id[j as usize]));
+            if let Some(&(old_first_smaller, old_k)) = saved.get(&(a.min(b), a.max(b))) {
+                let li = self.law_index[self.particles.kind[i as usize] as usize * self.ntypes + self.particles.kind[j as usize] as usize];
+                let dst = &mut self.state[k * stride..(k + 1) * stride];
+                dst.copy_from_slice(&old_state[old_k * stride..(old_k + 1) * stride]);
+                if old_first_smaller != (a < b) {
+                    self.laws[li as usize].swap_state(dst);
+                }
+            }
+        }
+    }
+
+    /// Takes over the contact histories (tangential and rolling springs) of `source`,
+    /// a simulation with the same particle types and contact laws: every pair whose two
+    /// particles copy a pair of `source` gets that pair's history, where `origin[id]`
+    /// is the id in `source` of the particle that particle `id` copies. A bed tiled from
+    /// a settled one then starts settled, instead of relaxing from unloaded springs.
+    /// Forces are recomputed.
+    ///
+    /// ```
+    /// use dem_core::{EffectRegistry, Scene, Simulation};
+    /// // Two touching beads sliding past each other: the tangential spring loads.
+    /// let scene = Scene::from_toml(r#"
+    ///     gravity = [0.0, 0.0, 0.0]
+    ///     [domain]
+    ///     lo = [-0.01, -0.01, -0.01]
+    ///     hi = [0.01, 0.01, 0.01]
+    ///     [[material]]
+    ///     name = "glass"
+    ///     youngs_modulus = 4.8e10
+    ///     poisson = 0.2
+    ///     density = 2800.0
+    ///     [[particle_type]]
+    ///     name = "bead"
+    ///     material = "glass"
+    ///     [[interaction]]
+    ///     materials = ["glass", "glass"]
+    ///     restitution = 0.5
+    ///     static_friction = 0.5
+    ///     [[particles]]
+    ///     kind = "list"
+    ///     type = "bead"
+    ///     radius = 0.001
+    ///     positions = [[0.0, 0.0, 0.0], [0.0019999, 0.0, 0.0]]
+    ///     velocities = [[0.0, 0.001, 0.0], [0.0, -0.001, 0.0]]
+    /// "#).unwrap();
+    /// let registry = EffectRegistry::with_core();
+    /// let mut source = Simulation::from_scene(&scene, &registry).unwrap();
+    /// source.run_steps(20).unwrap();
+    /// let fresh = Simulation::from_scene(&scene, &registry).unwrap();
+    /// let mut copy = Simulation::from_scene(&scene, &registry).unwrap();
+    /// copy.adopt_contact_history(&source, &[0, 1]).unwrap();
+    /// // Same overlap, but the copy's contact also stores the source's loaded spring.
+    /// let elastic = |s: &Simulation| s.energy().contact_elastic;
+    /// assert!(elastic(&copy) > elastic(&fresh) && elastic(&fresh) > 0.0);
+    /// assert!(copy.adopt_contact_history(&source, &[0]).is_err(), "one origin per particle");
+    /// ```
+    pub fn adopt_contact_history(&mut self, source: &Simulation, origin: &[ParticleId]) -> Result<(), ConfigError> {
+        if source.stride != self.stride || source.ntypes != self.ntypes {
+            return Err(ConfigError::invalid(
+                "source",
+                format!("{} history slots, {} particle types", source.stride, source.ntypes),
+                format!("a simulation with the same particle types and laws ({} slots, {} types)", self.stride, self.ntypes),
+            ));
+        }
+        let ids = self.index_by_id.len();
+        if origin.len() != ids || origin.iter().any(|&o| source.index_of(o).is_none()) {
+            return Err(ConfigError::invalid(
+                "origin",
+                format!("{} entries", origin.len()),
+                format!("one id of a particle of the source per particle id of this simulation ({ids})"),
+            ));
+        }
+        let saved = source.histories_by_id();
+        self.carry_histories(&saved, &source.state, |id| origin[id as usize]);
+        self.reset_pair_buffers();
+        let pool = self.pool.clone();
+        pool.install(|| self.compute_forces(false));
+        Ok(())
+    }
+
+    /// Sizes the per-pair buffers for the current list. Pairs that carry history count
+    /// as touching until their next evaluation, so that a contact which ended while
+    /// the list was rebuilt (or the run was checkpointed) still has its history dropped.
+    pub(super) fn reset_pair_buffers(&mut self) {
+        let (npairs, stride) = (self.search.list.len(), self.stride);
+        let loaded = |k: usize| self.state[k * stride..(k + 1) * stride].iter().any(|&x| x != 0.0);
+        self.touch = (0..npairs).map(|k| if loaded(k) { STICKING } else { APART }).collect();
+        self.schedule = Schedule::new(&self.search.list);
+    }
+}
