@@ -61,11 +61,13 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 mod error;
+pub mod section;
 mod set;
 mod shared;
 mod table;
 
 pub use error::BondError;
+pub use section::{BondsSection, BondsSpec, register};
 pub use set::{BondBroken, BondLoad, BondOptions, BondSet, BondSummary, BreakMode};
 pub use shared::SharedBonds;
 pub use table::{BondEntry, BondParams, BondSpread, BondTable, BondType};

@@ -27,6 +27,10 @@ pub struct EnergyBudget {
     pub provider_dissipated: f64,
     /// Work done on the particles by prescribed motion (moving walls).
     pub work_in: f64,
+    /// Kinetic and potential energy of the particles removed so far (they left the
+    /// domain or a `[[remove]]` region).
+    #[serde(default)]
+    pub removed: f64,
 }
 
 impl EnergyBudget {
@@ -41,6 +45,7 @@ impl EnergyBudget {
             + self.dissipated_friction
             + self.provider_stored
             + self.provider_dissipated
+            + self.removed
             - self.work_in
     }
 
@@ -61,6 +66,9 @@ impl std::fmt::Display for EnergyBudget {
         writeln!(f, "providers stored       {:>14.6e} J", self.provider_stored)?;
         writeln!(f, "providers dissipated   {:>14.6e} J", self.provider_dissipated)?;
         writeln!(f, "work in (walls)        {:>14.6e} J", self.work_in)?;
+        if self.removed != 0.0 {
+            writeln!(f, "removed particles      {:>14.6e} J", self.removed)?;
+        }
         write!(f, "total                  {:>14.6e} J", self.total())
     }
 }

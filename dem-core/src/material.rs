@@ -5,6 +5,7 @@
 //! as in EDEM's interaction tables. [`PairProperties`] is what a contact effect is
 //! built from: the effective moduli of the pair plus the interaction parameters.
 
+use crate::contact::ParamInfo;
 use crate::error::{ConfigError, in_range, positive};
 use serde::{Deserialize, Serialize};
 
@@ -90,6 +91,31 @@ impl Material {
     }
 }
 
+/// Coefficient of restitution, as the pair table holds it.
+pub const RESTITUTION: ParamInfo =
+    ParamInfo { name: "restitution", units: "1", min: 0.01, max: 1.0, probe: 0.05, doc: "coefficient of restitution (pair table)" };
+/// Coefficient of static friction, as the pair table holds it.
+pub const STATIC_FRICTION: ParamInfo =
+    ParamInfo { name: "static_friction", units: "1", min: 0.0, max: 1.5, probe: 0.05, doc: "coefficient of static friction (pair table)" };
+/// Coefficient of rolling friction, as the pair table holds it.
+pub const ROLLING_FRICTION: ParamInfo = ParamInfo {
+    name: "rolling_friction",
+    units: "1",
+    min: 0.0,
+    max: 0.5,
+    probe: 0.01,
+    doc: "coefficient of rolling friction (pair table)",
+};
+/// The parameters of an [`Interaction`], in field order: bounds enforced when a scene is read.
+pub const INTERACTION_PARAMS: &[ParamInfo] = &[RESTITUTION, STATIC_FRICTION, ROLLING_FRICTION];
+/// The tunable constants of a [`Material`] (bounds wide: physical, not typical).
+pub const MATERIAL_PARAMS: &[ParamInfo] = &[
+    ParamInfo { name: "youngs_modulus", units: "Pa", min: 1e3, max: 1e13, probe: 0.0, doc: "Young's modulus E" },
+    ParamInfo { name: "shear_modulus", units: "Pa", min: 1e3, max: 1e13, probe: 0.0, doc: "shear modulus G" },
+    ParamInfo { name: "poisson", units: "1", min: -0.99, max: 0.5, probe: 0.02, doc: "Poisson's ratio" },
+    ParamInfo { name: "density", units: "kg/m^3", min: 1.0, max: 1e5, probe: 0.0, doc: "solid density" },
+];
+
 /// Interaction parameters of a pair of materials (order does not matter).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -112,9 +138,9 @@ impl Interaction {
     }
 
     fn validate(&self, field: &str) -> Result<(), ConfigError> {
-        in_range(&format!("{field}.restitution"), self.restitution, 1e-6, 1.0)?;
-        in_range(&format!("{field}.static_friction"), self.static_friction, 0.0, 1e3)?;
-        in_range(&format!("{field}.rolling_friction"), self.rolling_friction, 0.0, 1e3)?;
+        for (info, v) in INTERACTION_PARAMS.iter().zip([self.restitution, self.static_friction, self.rolling_friction]) {
+            in_range(&format!("{field}.{}", info.name), v, info.min, info.max)?;
+        }
         Ok(())
     }
 }

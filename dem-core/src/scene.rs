@@ -47,7 +47,9 @@ use crate::error::{ConfigError, positive};
 use crate::material::{Interaction, Material};
 use crate::math::{Vec3, vec3};
 use crate::particles::{NewParticle, ParticleType};
+use crate::region::Region;
 use crate::rng::SplitMix64;
+use crate::stage::{RemoveSpec, StageSpec};
 use serde::{Deserialize, Serialize};
 
 /// A complete scene.
@@ -80,7 +82,22 @@ pub struct Scene {
     /// Output.
     #[serde(default)]
     pub output: OutputSettings,
+    /// The global seed: every random source without a `seed` of its own, and every
+    /// other random choice of a run (bond spreads ...), derives its seed from this one
+    /// ([`Scene::derived_seed`]). Absent: sources use seed 0 unless they give one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// The stages of the experiment (none: one stage of `[run]`'s length).
+    #[serde(rename = "stage", default, skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StageSpec>,
+    /// Regions whose particles are kept; the others are removed and counted.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub remove: Vec<RemoveSpec>,
 }
+
+/// The top-level keys of a scene, in the order of [`Scene`]'s fields.
+pub const SCENE_KEYS: &[&str] =
+    &["gravity", "domain", "run", "material", "particle_type", "interaction", "contact", "particles", "output", "seed", "stage", "remove"];
 
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
@@ -105,6 +122,44 @@ impl Scene {
         physics.run.threads = 0;
         physics.output = OutputSettings::default();
         physics.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    }
+
+    /// The seed of random choice `label` (for example `particles[2]` or `bonds`),
+    /// derived from the global seed, so one number reseeds a whole run; without a global
+    /// seed, 0 (the behaviour of scenes written before there was one).
+    ///
+    /// ```
+    /// let mut scene = dem_core::Scene::from_toml("[domain]\nlo = [0.0, 0.0, 0.0]\nhi = [1.0, 1.0, 1.0]").unwrap();
+    /// assert_eq!(scene.derived_seed("bonds"), 0);
+    /// scene.seed = Some(7);
+    /// let (a, b) = (scene.derived_seed("bonds"), scene.derived_seed("particles[0]"));
+    /// assert!(a != b && a != 0);
+    /// scene.seed = Some(8);
+    /// assert_ne!(scene.derived_seed("bonds"), a);
+    /// ```
+    pub fn derived_seed(&self, label: &str) -> u64 {
+        let Some(g) = self.seed else { return 0 };
+        let h = label.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+        SplitMix64::new(g ^ h).next_u64()
+    }
+
+    /// Checks the stages and removal regions (names unique, references known).
+    pub fn validate_stages(&self) -> Result<(), ConfigError> {
+        for (k, st) in self.stages.iter().enumerate() {
+            st.validate(&format!("stage[{k}]"))?;
+            if self.stages[..k].iter().any(|o| o.name == st.name) {
+                return Err(ConfigError::invalid(format!("stage[{k}].name"), &st.name, "stage names must be unique"));
+            }
+            for (list, key) in [(&st.freeze, "freeze"), (&st.release, "release")] {
+                for (j, name) in list.iter().enumerate() {
+                    self.type_index(&format!("stage[{k}].{key}[{j}]"), name)?;
+                }
+            }
+        }
+        for (k, r) in self.remove.iter().enumerate() {
+            r.validate(&format!("remove[{k}]"), &self.stages)?;
+        }
+        Ok(())
     }
 
     /// Index of the particle type `name`.
@@ -184,6 +239,10 @@ pub struct RunSettings {
     /// Worker threads (0 = all cores).
     #[serde(default)]
     pub threads: usize,
+    /// Remove (and count) particles that leave the domain instead of stopping the run
+    /// with an error.
+    #[serde(default)]
+    pub remove_outside_domain: bool,
 }
 
 fn default_safety() -> f64 {
@@ -204,6 +263,7 @@ impl Default for RunSettings {
             max_velocity: default_max_velocity(),
             allow_large_time_step: false,
             threads: 0,
+            remove_outside_domain: false,
         }
     }
 }
@@ -278,6 +338,17 @@ impl RadiusSpec {
         }
     }
 
+    /// Mean volume of a particle [m^3] (for a uniform radius in [a, b]: the mean of
+    /// 4/3 pi r^3, (4/3) pi (b^4 - a^4) / (4 (b - a))).
+    pub fn mean_volume(&self) -> f64 {
+        let c = 4.0 / 3.0 * std::f64::consts::PI;
+        match *self {
+            RadiusSpec::Fixed(r) => c * r * r * r,
+            RadiusSpec::Range([a, b]) if b > a => c * (b.powi(4) - a.powi(4)) / (4.0 * (b - a)),
+            RadiusSpec::Range([a, _]) => c * a * a * a,
+        }
+    }
+
     /// The largest radius the spec can produce [m].
     pub fn max(&self) -> f64 {
         match *self {
@@ -287,7 +358,8 @@ impl RadiusSpec {
     }
 }
 
-/// Where particles come from.
+/// Where particles come from. Sources without a `seed` of their own derive it from
+/// the scene's global seed ([`Scene::derived_seed`] of `particles[k]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ParticleSource {
@@ -323,9 +395,9 @@ pub enum ParticleSource {
         /// Random displacement amplitude per axis [m].
         #[serde(default)]
         jitter: f64,
-        /// Seed of the jitter.
-        #[serde(default)]
-        seed: u64,
+        /// Seed of the jitter (default: derived from the scene's seed).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        seed: Option<u64>,
         /// Frozen (fixed) particles.
         #[serde(default)]
         frozen: bool,
@@ -346,14 +418,42 @@ pub enum ParticleSource {
         lo: [f64; 3],
         /// Upper corner of the insertion box [m].
         hi: [f64; 3],
-        /// Seed.
+        /// Seed (default: derived from the scene's seed).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        seed: Option<u64>,
+        /// Initial velocity [m/s].
         #[serde(default)]
-        seed: u64,
+        velocity: [f64; 3],
+    },
+    /// Non-overlapping random insertion into a [`Region`] (box or cylinder), a target
+    /// count or a target solid fraction (random sequential addition reaches about
+    /// 0.3 for equal spheres; ask for more and the error says how far it got).
+    Region {
+        /// Particle type name.
+        #[serde(rename = "type")]
+        kind: String,
+        /// The insertion region (particles lie wholly inside).
+        region: Region,
+        /// How many particles (give this or `solid_fraction`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        count: Option<u32>,
+        /// Volume of the particles over the region's volume (give this or `count`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        solid_fraction: Option<f64>,
+        /// Radius or `[min, max]` range [m].
+        radius: RadiusSpec,
+        /// Seed (default: derived from the scene's seed).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        seed: Option<u64>,
         /// Initial velocity [m/s].
         #[serde(default)]
         velocity: [f64; 3],
     },
 }
+
+/// Most particles one source may make: beyond this a typo (`count = 1e9`) would
+/// ask for gigabytes before any check.
+pub const MAX_PARTICLES_PER_SOURCE: u64 = 50_000_000;
 
 impl ParticleSource {
     fn generate(&self, field: &str, scene: &Scene, out: &mut Vec<NewParticle>) -> Result<(), ConfigError> {
@@ -365,6 +465,7 @@ impl ParticleSource {
             angular_velocity: Vec3::zeros(),
             frozen,
         };
+        let seed_of = |own: &Option<u64>| own.unwrap_or_else(|| scene.derived_seed(field));
         match self {
             ParticleSource::List { kind, radius, positions, velocities, frozen } => {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
@@ -385,7 +486,18 @@ impl ParticleSource {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
                 positive(&format!("{field}.radius"), *radius)?;
                 positive(&format!("{field}.spacing"), *spacing)?;
-                let mut rng = SplitMix64::new(*seed);
+                let total = counts.iter().map(|&c| c as u64).product::<u64>();
+                if total > MAX_PARTICLES_PER_SOURCE {
+                    return Err(ConfigError::invalid(
+                        format!("{field}.counts"),
+                        format!("{counts:?}"),
+                        format!(
+                            "gives {total} particles, more than {MAX_PARTICLES_PER_SOURCE} (about {} GB); lower the counts",
+                            total * 460 / 1_000_000_000
+                        ),
+                    ));
+                }
+                let mut rng = SplitMix64::new(seed_of(seed));
                 for iz in 0..counts[2] {
                     for iy in 0..counts[1] {
                         for ix in 0..counts[0] {
@@ -403,9 +515,8 @@ impl ParticleSource {
             ParticleSource::Random { kind, count, radius, lo, hi, seed, velocity } => {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
                 radius.check(&format!("{field}.radius"))?;
-                let r_max = radius.max();
                 for a in 0..3 {
-                    if hi[a] - lo[a] < 2.0 * r_max {
+                    if (hi[a] - lo[a]).is_nan() || hi[a] - lo[a] < 2.0 * radius.max() {
                         return Err(ConfigError::invalid(
                             format!("{field}.hi[{a}]"),
                             hi[a],
@@ -413,62 +524,104 @@ impl ParticleSource {
                         ));
                     }
                 }
-                let mut rng = SplitMix64::new(*seed);
-                let start = out.len();
-                let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(*count as usize);
-                // Bucket grid for overlap checks.
-                let h = 2.0 * r_max;
-                let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / h).ceil() as usize).max(1));
-                let mut cells: std::collections::HashMap<[usize; 3], Vec<usize>> = std::collections::HashMap::new();
-                let cell = |p: &Vec3| [0, 1, 2].map(|a| (((p[a] - lo[a]) / h) as usize).min(dims[a] - 1));
-                let mut tries = 0u64;
-                let max_tries = 200 * (*count as u64) + 1000;
-                while placed.len() < *count as usize {
-                    tries += 1;
-                    if tries > max_tries {
+                let region = Region::Box { lo: *lo, hi: *hi };
+                let placed = insert_random(
+                    &region,
+                    *count as u64,
+                    radius,
+                    seed_of(seed),
+                    &format!("{field}.count"),
+                    "enlarge the box (lo, hi) or lower count",
+                )?;
+                out.extend(placed.into_iter().map(|(p, r)| particle(t, p, r, vec3(*velocity), false)));
+            }
+            ParticleSource::Region { kind, region, count, solid_fraction, radius, seed, velocity } => {
+                let t = scene.type_index(&format!("{field}.type"), kind)?;
+                region.validate(&format!("{field}.region"))?;
+                radius.check(&format!("{field}.radius"))?;
+                let (n, what) = match (count, solid_fraction) {
+                    (Some(n), None) => (*n as u64, format!("{field}.count")),
+                    (None, Some(phi)) => {
+                        crate::error::in_range(&format!("{field}.solid_fraction"), *phi, 1e-6, 0.64)?;
+                        let n = (phi * region.volume() / radius.mean_volume()).round();
+                        (n.min(u64::MAX as f64) as u64, format!("{field}.solid_fraction"))
+                    }
+                    _ => {
                         return Err(ConfigError::invalid(
                             format!("{field}.count"),
-                            count,
-                            format!("only {} particles fit without overlap; enlarge the box (lo, hi) or lower count", placed.len()),
+                            if count.is_some() { "both" } else { "neither" },
+                            "give exactly one of `count` or `solid_fraction`",
                         ));
                     }
-                    let r = radius.sample(&mut rng);
-                    let p = Vec3::new(rng.range(lo[0] + r, hi[0] - r), rng.range(lo[1] + r, hi[1] - r), rng.range(lo[2] + r, hi[2] - r));
-                    let c = cell(&p);
-                    let mut free = true;
-                    'search: for dz in -1i64..=1 {
-                        for dy in -1i64..=1 {
-                            for dx in -1i64..=1 {
-                                let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
-                                if q.iter().any(|&v| v < 0) {
-                                    continue;
-                                }
-                                let q = q.map(|v| v as usize);
-                                if let Some(list) = cells.get(&q) {
-                                    for &o in list {
-                                        let (po, ro) = placed[o];
-                                        if (po - p).norm() < ro + r {
-                                            free = false;
-                                            break 'search;
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    if free {
-                        cells.entry(c).or_default().push(placed.len());
-                        placed.push((p, r));
-                    }
-                }
-                for (p, r) in placed {
-                    out.push(particle(t, p, r, vec3(*velocity), false));
-                }
-                debug_assert_eq!(out.len() - start, *count as usize);
+                };
+                let placed = insert_random(region, n, radius, seed_of(seed), &what, "enlarge the region or ask for fewer particles")?;
+                out.extend(placed.into_iter().map(|(p, r)| particle(t, p, r, vec3(*velocity), false)));
             }
         }
         Ok(())
     }
+}
+
+/// Random sequential addition of `count` spheres into `region` without overlap
+/// (radii from `radius`, positions uniform where a sphere fits), with a bucket grid
+/// for the overlap test. Errors name `field` when they do not fit.
+fn insert_random(
+    region: &Region,
+    count: u64,
+    radius: &RadiusSpec,
+    seed: u64,
+    field: &str,
+    fix: &str,
+) -> Result<Vec<(Vec3, f64)>, ConfigError> {
+    if count > MAX_PARTICLES_PER_SOURCE {
+        return Err(ConfigError::invalid(
+            field,
+            count,
+            format!("more than {MAX_PARTICLES_PER_SOURCE} particles from one source; lower it"),
+        ));
+    }
+    let r_max = radius.max();
+    let (lo, hi) = region.bounds();
+    let h = 2.0 * r_max;
+    let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / h).ceil() as usize).max(1));
+    let cell = |p: &Vec3| [0, 1, 2].map(|a| (((p[a] - lo[a]) / h).max(0.0) as usize).min(dims[a] - 1));
+    let mut cells: std::collections::HashMap<[usize; 3], Vec<usize>> = std::collections::HashMap::new();
+    let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(count as usize);
+    let mut rng = SplitMix64::new(seed);
+    let (mut tries, max_tries) = (0u64, 200 * count + 1000);
+    while (placed.len() as u64) < count {
+        tries += 1;
+        let r = radius.sample(&mut rng);
+        let Some(p) = region.sample(r, &mut rng).filter(|_| tries <= max_tries) else {
+            return Err(ConfigError::invalid(field, count, format!("only {} particles fit without overlap; {fix}", placed.len())));
+        };
+        let c = cell(&p);
+        let mut free = true;
+        'search: for dz in -1i64..=1 {
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                    if q.iter().any(|&v| v < 0) {
+                        continue;
+                    }
+                    if let Some(list) = cells.get(&q.map(|v| v as usize)) {
+                        for &o in list {
+                            let (po, ro) = placed[o];
+                            if (po - p).norm() < ro + r {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if free {
+            cells.entry(c).or_default().push(placed.len());
+            placed.push((p, r));
+        }
+    }
+    Ok(placed)
 }
 
 /// Output settings.

@@ -96,9 +96,11 @@ pub mod bench;
 pub mod error;
 pub mod mesh;
 pub mod motion;
+pub mod section;
 pub mod walls;
 
 pub use error::GeometryError;
 pub use mesh::{Feature, Touch, TriMesh, Units};
 pub use motion::{Motion, Pose};
+pub use section::{WallsSection, register};
 pub use walls::{LoadCell, LoadSample, Shape, Wall, WallSpec, Walls, WallsHandle, WallsSpec};

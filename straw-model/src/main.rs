@@ -1,12 +1,13 @@
 //! `straw`: the command line of the workspace.
 //!
 //! `straw demo` runs the default case (a pour of 2,000 spheres, VTK frames + report);
-//! `straw run SCENE.toml` runs any scene; `straw effects` lists the registered
-//! contact effects with their parameters, units and bounds.
+//! `straw run MODEL.toml` runs any model document through its stages (`--set`,
+//! `--seed`, `--from STATE`, `--resume`); `straw params MODEL.toml` lists its tunable
+//! parameters; `straw effects` lists the registered contact effects.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use dem_core::{EffectRegistry, Scene, Simulation};
+use dem_core::model::{Experiment, Model, ModelRegistry};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -19,7 +20,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the default demo: 2,000 spheres poured onto a floor; writes VTK frames, a .pvd index and a report.
+    /// Run the default demo: 2,000 spheres poured onto a floor of 400 frozen ones; writes VTK frames, a .pvd index and a report.
     Demo {
         /// Output directory.
         #[arg(long, default_value = "out/pour")]
@@ -28,49 +29,102 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
-    /// Run a scene file.
+    /// Run a model document (scene, walls, bonds, stages) through its stages.
     Run {
-        /// The scene (TOML).
-        scene: PathBuf,
-        /// Output directory (overrides the scene's output.dir).
+        /// The model document (TOML).
+        model: PathBuf,
+        /// Output directory (overrides the document's output.dir).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Resume from the checkpoint in the output directory.
         #[arg(long)]
         resume: bool,
+        /// Seed this run from a state another run of the same geometry wrote (an
+        /// `after-<stage>.ckpt` or `checkpoint.ckpt`), with this document's parameters.
+        #[arg(long)]
+        from: Option<PathBuf>,
+        /// Set a parameter: PATH=VALUE (see `straw params`); repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+        /// The global seed; a comma-separated list runs replicates into DIR/seed-N.
+        #[arg(long)]
+        seed: Option<String>,
         /// Worker threads (0 = all cores).
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// List a model's tunable parameters: path, value, units, bounds, probe amplitude.
+    Params {
+        /// The model document (TOML).
+        model: PathBuf,
     },
     /// List the registered contact effects with parameters, units and bounds.
     Effects,
 }
 
-/// Every effect of the workspace, by keyword.
-fn registry() -> EffectRegistry {
-    let mut r = EffectRegistry::with_core();
-    dem_jkr::register(&mut r);
+/// Every effect and section of the workspace.
+fn registry() -> ModelRegistry {
+    let mut r = ModelRegistry::with_core();
+    dem_jkr::register(r.effects_mut());
+    dem_geometry::register(&mut r);
+    dem_bonds::register(&mut r);
     r
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Demo { out, threads } => {
-            let mut scene = Scene::from_toml(include_str!("../scenes/pour.toml")).context("the built-in demo scene")?;
-            scene.run.threads = threads;
-            run_scene(scene, &out, false)
+            let mut model = Model::from_toml(include_str!("../scenes/pour.toml"), ".", &registry()).context("the built-in demo scene")?;
+            model.set("run.threads", threads as f64)?;
+            run_model(model, &out, false, None)
         }
-        Command::Run { scene, out, resume, threads } => {
-            let text = std::fs::read_to_string(&scene).with_context(|| format!("reading {}", scene.display()))?;
-            let mut s = Scene::from_toml(&text).with_context(|| format!("in {}", scene.display()))?;
+        Command::Run { model, out, resume, from, set, seed, threads } => {
+            let mut m = Model::from_file(&model, &registry())?;
+            m.apply_settings(&set)?;
             if let Some(t) = threads {
-                s.run.threads = t;
+                m.set("run.threads", t as f64)?;
             }
-            let out = out.or_else(|| s.output.dir.clone().map(PathBuf::from)).unwrap_or_else(|| PathBuf::from("out/run"));
-            run_scene(s, &out, resume)
+            let out = out.or_else(|| m.scene().output.dir.clone().map(PathBuf::from)).unwrap_or_else(|| PathBuf::from("out/run"));
+            let seeds: Vec<u64> = match &seed {
+                Some(list) => list
+                    .split(',')
+                    .map(|s| s.trim().parse::<u64>().with_context(|| format!("--seed: `{s}` is not a whole number >= 0")))
+                    .collect::<Result<_>>()?,
+                None => Vec::new(),
+            };
+            if seeds.len() <= 1 {
+                if let Some(&s) = seeds.first() {
+                    m.set_seed(s)?;
+                }
+                return run_model(m, &out, resume, from.as_deref());
+            }
+            for s in seeds {
+                let mut r = m.clone();
+                r.set_seed(s)?;
+                run_model(r, &out.join(format!("seed-{s}")), resume, from.as_deref())?;
+            }
+            Ok(())
+        }
+        Command::Params { model } => {
+            let m = Model::from_file(&model, &registry())?;
+            println!("{:<48} {:>12} {:<8} {:>24} {:>10}  meaning", "path", "value", "units", "bounds", "probe");
+            for p in m.params() {
+                let i = &p.info;
+                println!(
+                    "{:<48} {:>12.5e} {:<8} {:>24} {:>10.3e}  {}",
+                    p.path,
+                    p.value,
+                    i.units,
+                    format!("[{:e}, {:e}]", i.min, i.max),
+                    i.probe,
+                    i.doc
+                );
+            }
+            println!("model hash: {}", m.hash());
+            Ok(())
         }
         Command::Effects => {
-            for e in registry().iter() {
+            for e in registry().effects().iter() {
                 println!("{:<18} stage {:<10} {}", e.keyword, e.stage.keyword(), e.doc);
                 for p in e.params {
                     println!("    {:<18} [{}] in [{}, {}]  {}", p.name, p.units, p.min, p.max, p.doc);
@@ -81,49 +135,63 @@ fn main() -> Result<()> {
     }
 }
 
-fn run_scene(mut scene: Scene, out: &Path, resume: bool) -> Result<()> {
-    scene.output.dir = Some(out.display().to_string());
-    let mut sim = Simulation::from_scene(&scene, &registry())?;
-    let checkpoint = out.join("checkpoint.json");
+fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) -> Result<()> {
+    model.set_value("output.dir", toml::Value::String(out.display().to_string()))?;
+    let mut exp = Experiment::new(model)?;
+    let checkpoint = out.join("checkpoint.ckpt");
     if resume {
-        sim.restore_checkpoint(&checkpoint)?;
-        println!("resumed from {} at step {}", checkpoint.display(), sim.step_count());
+        exp.resume(&checkpoint)?;
+        println!("resumed from {} at step {}", checkpoint.display(), exp.simulation().step_count());
+    } else if let Some(state) = from {
+        exp.branch(state)?;
+        println!("seeded from {} at step {} (stage {})", state.display(), exp.simulation().step_count(), exp.state().stage + 1);
     }
-    let total = sim.scheduled_steps();
+    let sim = exp.simulation();
+    let total: u64 = exp.stages().iter().map(|s| s.steps.unwrap_or_else(|| (s.duration.unwrap_or(0.0) / sim.dt()).round() as u64)).sum();
     println!(
-        "{} particles, dt = {:e} s (stable limit {:e} s: {}), {} steps, {} threads",
+        "{} particles, dt = {:.3e} s (stable limit {:.3e} s: {}), stages: {}, {} threads, model {}",
         sim.particles().len(),
         sim.dt(),
         sim.time_step_limit().limit(),
         sim.time_step_limit().reason(),
-        total,
-        sim.threads()
+        exp.stages().iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(" -> "),
+        sim.threads(),
+        exp.model().hash()
     );
-    let bar = ProgressBar::new(total);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("valid template"));
+    let bar = ProgressBar::new(total.max(1));
+    bar.set_style(ProgressStyle::with_template("{msg:>10} {bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("valid template"));
     bar.set_position(sim.step_count());
-    let summary = sim.run(|s| {
+    let summary = exp.run(|s, stage| {
         if s.step_count() % 100 == 0 {
+            bar.set_message(stage.to_string());
             bar.set_position(s.step_count());
         }
     });
     bar.finish_and_clear();
     let summary = summary?;
+    let sim = exp.simulation();
     let report = out.join("report.md");
     let e = summary.energy;
+    let mut stages = String::from("| stage | from [s] | to [s] | steps | ended by | removed |\n|---|---|---|---|---|---|\n");
+    for s in &summary.stages {
+        let removed = s.removed.iter().map(|(r, n)| format!("{n} ({r})")).collect::<Vec<_>>().join(", ");
+        stages
+            .push_str(&format!("| {} | {:.4} | {:.4} | {} | {} | {} |\n", s.name, s.start_time, s.end_time, s.steps, s.ended_by, removed));
+    }
+    let drift = (e.total() - summary.energy_start.total()) / summary.energy_start.total().abs().max(f64::MIN_POSITIVE);
     let text = format!(
-        "# Run report\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| steps (this run) | {} |\n| simulated time | {:.6} s |\n| time step | {:e} s |\n| wall time | {:.2} s |\n| throughput | {:.3e} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {:.2} |\n\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{}\n```\n\nThe total (kinetic + potential + stored + dissipated - work in) was {:.6e} J at the start: it changed by {:.3e} of itself: the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n\nFrames: `{}` (open in ParaView).\n",
+        "# Run report\n\nModel hash `{}`.\n\n{stages}\n| quantity | value |\n|---|---|\n| particles | {} |\n| steps (this run) | {} |\n| simulated time | {:.4} s |\n| time step | {:.3e} s |\n| wall time | {:.1} s |\n| throughput | {:.3e} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {:.2} |\n\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {:.2e} of itself over this run: the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n\nFrames: `{}` (open in ParaView).\n",
+        summary.model_hash,
         sim.particles().len(),
         summary.steps,
-        summary.time,
+        sim.time(),
         sim.dt(),
         summary.seconds,
         summary.particle_steps_per_second,
-        summary.neighbour_builds,
+        sim.neighbour_search().builds,
         2.0 * sim.contact_count() as f64 / sim.particles().len().max(1) as f64,
         e,
-        summary.energy_start.total(),
-        (e.total() - summary.energy_start.total()) / summary.energy_start.total().abs().max(f64::MIN_POSITIVE),
+        drift,
         summary.pvd.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
     );
     dem_core::output::write_atomic(&report, text.as_bytes())?;

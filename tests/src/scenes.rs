@@ -33,6 +33,9 @@ impl SceneBuilder {
                 contact: ContactSettings::default(),
                 particles: Vec::new(),
                 output: OutputSettings::default(),
+                seed: None,
+                stages: Vec::new(),
+                remove: Vec::new(),
             },
         }
     }

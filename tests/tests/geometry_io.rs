@@ -123,7 +123,7 @@ fn beads(threads: usize, seed: u64, velocity: [f64; 3]) -> Simulation {
         radius: dem_core::scene::RadiusSpec::Range([0.002, 0.003]),
         lo: [-0.025, -0.025, 0.0],
         hi: [0.025, 0.025, 0.04],
-        seed,
+        seed: Some(seed),
         velocity,
     });
     simulation(&b.build())

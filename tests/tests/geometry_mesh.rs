@@ -186,7 +186,7 @@ fn drum(n: u32, steps: u64, length: f64) {
         radius: dem_core::scene::RadiusSpec::Fixed(r),
         lo: [-0.033, 0.0025, -0.033],
         hi: [0.033, length - 0.0025, 0.033],
-        seed: 7,
+        seed: Some(7),
         velocity: [0.0; 3],
     });
     let tube = TriMesh::tube(Vec3::zeros(), Vec3::y(), radius, length, 64, 10);

@@ -85,7 +85,7 @@ fn random_scene(seed: u64) -> Scene {
                 spacing: f(r, 1e-3, 1e-1),
                 counts: [0; 3].map(|_| 1 + (r.next_u64() % 5) as u32),
                 jitter: if coin(0.5, r) { f(r, 0.0, 1e-3) } else { 0.0 },
-                seed: r.next_u64() >> 1,
+                seed: coin(0.5, r).then(|| r.next_u64() >> 1),
                 frozen: coin(0.3, r),
                 velocity: v3(r, -1.0, 1.0),
             },
@@ -100,7 +100,7 @@ fn random_scene(seed: u64) -> Scene {
                 },
                 lo: v3(r, -1.0, 0.0),
                 hi: v3(r, 0.0, 1.0),
-                seed: r.next_u64() >> 1,
+                seed: coin(0.5, r).then(|| r.next_u64() >> 1),
                 velocity: v3(r, -1.0, 1.0),
             },
         });
@@ -117,6 +117,7 @@ fn random_scene(seed: u64) -> Scene {
             max_velocity: f(r, 0.1, 100.0),
             allow_large_time_step: coin(0.5, r),
             threads: (r.next_u64() % 5) as usize,
+            remove_outside_domain: coin(0.5, r),
         },
         materials,
         particle_types,
@@ -130,6 +131,9 @@ fn random_scene(seed: u64) -> Scene {
             contacts: coin(0.5, r),
             checkpoint_every: r.next_u64() % 10_000,
         },
+        seed: coin(0.5, r).then(|| r.next_u64() >> 1),
+        stages: Vec::new(),
+        remove: Vec::new(),
     }
 }
 

@@ -104,7 +104,7 @@ impl Simulation {
             self.particles.pos[i] = x;
             let pool = self.pool.clone();
             pool.install(|| {
-                self.rebuild()?;
+                self.rebuild(None)?;
                 self.compute_forces(false);
                 Ok::<(), ConfigError>(())
             })?;
@@ -116,5 +116,172 @@ impl Simulation {
     pub fn law(&self, a: u16, b: u16) -> Option<&ContactLaw> {
         let k = self.law_index[a as usize * self.ntypes + b as usize];
         self.laws.get(k as usize)
+    }
+}
+
+impl Simulation {
+    /// Freezes (`true`) or releases every particle of type `kind`: a frozen particle
+    /// keeps its place (velocity and spin set to zero, infinite mass), a released one
+    /// moves again from rest. The pair list is rebuilt (frozen pairs are not listed).
+    pub fn set_frozen_type(&mut self, kind: u16, frozen: bool) -> Result<(), ConfigError> {
+        if kind as usize >= self.ntypes {
+            return Err(ConfigError::invalid("kind", kind, format!("must name one of the {} particle types", self.ntypes)));
+        }
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.kind[i] != kind || p.is_frozen(i) == frozen {
+                continue;
+            }
+            if frozen {
+                p.inv_mass[i] = 0.0;
+                p.inv_inertia[i] = 0.0;
+                p.vel[i] = Vec3::zeros();
+                p.omega[i] = Vec3::zeros();
+            } else {
+                p.inv_mass[i] = 1.0 / p.mass[i];
+                p.inv_inertia[i] = 1.0 / p.inertia(i);
+            }
+        }
+        self.next_far = None;
+        self.vel_pred.clear();
+        self.omega_pred.clear();
+        let pool = self.pool.clone();
+        pool.install(|| {
+            self.rebuild(None)?;
+            self.compute_forces(false);
+            Ok(())
+        })
+    }
+
+    /// Removes the particles for which `remove(index)` holds (their ids are not
+    /// reused), and returns how many went. Their kinetic and potential energy leave the
+    /// books as [`EnergyBudget::removed`], so the budget still balances; bonds to them
+    /// end, contacts with them are dropped.
+    pub fn remove_particles(&mut self, remove: impl Fn(usize, &Particles) -> bool) -> Result<usize, ConfigError> {
+        let p = &self.particles;
+        let gone: Vec<bool> = (0..p.len()).map(|i| remove(i, p)).collect();
+        let count = gone.iter().filter(|&&g| g).count();
+        if count == 0 {
+            return Ok(0);
+        }
+        for (i, _) in gone.iter().enumerate().filter(|(_, g)| **g) {
+            if !p.is_frozen(i) {
+                self.removed_energy += 0.5 * p.mass[i] * p.vel[i].norm_squared() + 0.5 * p.inertia(i) * p.omega[i].norm_squared()
+                    - p.mass[i] * self.gravity.dot(&p.pos[i]);
+            }
+        }
+        self.removed_count += count as u64;
+        let pool = self.pool.clone();
+        pool.install(|| self.rebuild(Some(&gone)))?;
+        self.next_far = None;
+        Ok(count)
+    }
+
+    /// Particles removed so far ([`remove_particles`](Self::remove_particles) and
+    /// `run.remove_outside_domain`).
+    pub fn removed_count(&self) -> u64 {
+        self.removed_count
+    }
+
+    /// A quantity by name: `time`, `steps`, `kinetic_energy` [J],
+    /// `kinetic_energy_per_particle` [J], `max_speed` [m/s], `particles`, `removed`,
+    /// or one a force provider measures ([`ForceProvider::observe`]).
+    pub fn observe(&self, quantity: &str) -> Option<f64> {
+        let p = &self.particles;
+        let moving = || (0..p.len()).filter(|&i| !p.is_frozen(i));
+        let kinetic =
+            || moving().map(|i| 0.5 * p.mass[i] * p.vel[i].norm_squared() + 0.5 * p.inertia(i) * p.omega[i].norm_squared()).sum::<f64>();
+        match quantity {
+            "time" => Some(self.time),
+            "steps" => Some(self.step as f64),
+            "particles" => Some(p.len() as f64),
+            "removed" => Some(self.removed_count as f64),
+            "kinetic_energy" => Some(kinetic()),
+            "kinetic_energy_per_particle" => Some(kinetic() / moving().count().max(1) as f64),
+            "max_speed" => Some(moving().map(|i| p.vel[i].norm()).fold(0.0, f64::max)),
+            _ => self.providers.iter().find_map(|pr| pr.observe(quantity)),
+        }
+    }
+
+    /// The names [`observe`](Self::observe) answers.
+    pub fn observables(&self) -> Vec<String> {
+        let mut out: Vec<String> = ["time", "steps", "particles", "removed", "kinetic_energy", "kinetic_energy_per_particle", "max_speed"]
+            .map(String::from)
+            .to_vec();
+        for pr in &self.providers {
+            out.extend(pr.observables());
+        }
+        out
+    }
+
+    /// Changes the parameters that can change between steps without rebuilding:
+    /// the interaction coefficients (restitution, static and rolling friction) and the
+    /// contact effects' own parameters (surface energy ...), given as a scene that
+    /// differs from the current one only there and in material moduli. The laws are
+    /// built again from it; every contact keeps its history as stored (tangential and
+    /// rolling springs keep their displacement and torque, a JKR contact stays
+    /// attached), and the new values act from the next step. A change that alters the
+    /// history layout (another effect) is refused: build a new simulation and seed it
+    /// from a checkpoint instead.
+    pub fn update_parameters(&mut self, scene: &Scene, registry: &EffectRegistry) -> Result<(), ConfigError> {
+        let same = |a: &Scene, b: &Scene| {
+            let strip = |s: &Scene| {
+                let mut s = s.clone();
+                s.interactions.clear();
+                s.contact = Default::default();
+                for m in &mut s.materials {
+                    m.youngs_modulus = None;
+                    m.shear_modulus = None;
+                    m.poisson = 0.0;
+                }
+                s.run = Default::default();
+                s.output = Default::default();
+                s.stages.clear();
+                s
+            };
+            strip(a) == strip(b)
+        };
+        if !same(scene, &self.scene) {
+            return Err(ConfigError::invalid(
+                "scene",
+                "changed",
+                "only interactions, contact parameters and material moduli can change on a running simulation",
+            ));
+        }
+        let (laws, law_index) = Self::build_laws(scene, registry, &self.present_types())?;
+        let same_layout = law_index == self.law_index && laws.iter().zip(&self.laws).all(|(n, o)| n.state_len() == o.state_len());
+        if !same_layout {
+            return Err(ConfigError::invalid(
+                "contact",
+                "changed",
+                "the new laws keep other contact histories; build a new simulation and seed it from a checkpoint",
+            ));
+        }
+        let (batch, rolling) = Self::batch_plan(&laws);
+        self.laws = laws;
+        self.batch = batch;
+        self.batch_rolling = rolling;
+        let keep = (self.scene.run.clone(), self.scene.output.clone(), self.scene.stages.clone());
+        self.scene = scene.clone();
+        (self.scene.run, self.scene.output, self.scene.stages) = keep;
+        // A cohesion that reaches further needs pairs listed further apart.
+        let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
+        let reach = self.laws.iter().map(|l| l.reach(r_max)).fold(0.0, f64::max);
+        if reach != self.search.reach {
+            self.search.reach = reach;
+            let pool = self.pool.clone();
+            pool.install(|| self.rebuild(None))?;
+            self.next_far = None;
+        }
+        Ok(())
+    }
+
+    /// Which particle types have particles.
+    fn present_types(&self) -> Vec<bool> {
+        let mut present = vec![false; self.ntypes];
+        for &k in &self.particles.kind {
+            present[k as usize] = true;
+        }
+        present
     }
 }

@@ -5,13 +5,25 @@ use super::*;
 impl Simulation {
     /// Rebuilds the pair list: wraps periodic positions, reorders particles by cell
     /// and carries every contact's history over by the ids of its two particles.
-    pub(super) fn rebuild(&mut self) -> Result<(), ConfigError> {
+    /// With `remove`, the particles it marks are dropped first.
+    pub(super) fn rebuild(&mut self, remove: Option<&[bool]>) -> Result<(), ConfigError> {
+        let saved = self.histories_by_id();
+        let old_state = std::mem::take(&mut self.state);
+        if let Some(gone) = remove {
+            let keep: Vec<u32> = (0..self.particles.len() as u32).filter(|&i| !gone[i as usize]).collect();
+            self.particles.permute(&keep);
+            if self.vel_pred.len() == gone.len() {
+                self.vel_pred = keep.iter().map(|&o| self.vel_pred[o as usize]).collect();
+                self.omega_pred = keep.iter().map(|&o| self.omega_pred[o as usize]).collect();
+            }
+            for p in self.providers.iter_mut() {
+                p.on_reorder(&keep, &self.particles);
+            }
+        }
         let n = self.particles.len();
         for x in self.particles.pos.iter_mut() {
             self.domain.wrap(x);
         }
-        let saved = self.histories_by_id();
-        let old_state = std::mem::take(&mut self.state);
         let r_max = self.particles.radius.iter().copied().fold(0.0, f64::max);
         let (grid, order) = self.search.plan(&self.domain, &self.particles.pos, r_max)?;
         self.particles.permute(&order);

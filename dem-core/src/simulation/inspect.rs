@@ -6,7 +6,12 @@ impl Simulation {
     /// The energy budget now.
     pub fn energy(&self) -> EnergyBudget {
         let p = &self.particles;
-        let mut e = EnergyBudget { dissipated_damping: self.damping_loss, dissipated_friction: self.friction_loss, ..Default::default() };
+        let mut e = EnergyBudget {
+            dissipated_damping: self.damping_loss,
+            dissipated_friction: self.friction_loss,
+            removed: self.removed_energy,
+            ..Default::default()
+        };
         for i in 0..p.len() {
             if p.is_frozen(i) {
                 continue;

@@ -6,7 +6,7 @@
 //! not depend on the thread count (see `pair_pass`); forces of the providers (walls,
 //! bonds); gravity and the second half kick; stability check.
 
-use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch};
+use crate::contact::batch::{BatchKernel, BatchParams, BatchRolling, ContactBatch};
 use crate::contact::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry};
 use crate::domain::Domain;
 use crate::energy::EnergyBudget;
@@ -15,9 +15,9 @@ use crate::integrate::{Drift, Kick, KickReport};
 use crate::material::MaterialTable;
 use crate::math::{Vec3, vec3};
 use crate::neighbour::{BLOCK, NeighbourSearch};
+use crate::output::FrameSeries;
 use crate::output::pvd::PvdEntry;
 use crate::output::vtk::{Cells, Field, FieldData, Frame, snapshot_frame};
-use crate::output::{FrameSeries, write_atomic};
 use crate::pair_pass::{APART, Arrays, PairContext, PairData, SLIDING, STICKING, Schedule};
 use crate::particles::{ParticleId, Particles};
 use crate::provider::{ForceProvider, StepContext};
@@ -123,7 +123,7 @@ pub struct Simulation {
     touch: Vec<u8>,
     schedule: Schedule,
     batch: Vec<Option<BatchParams>>,
-    batch_rolling: BatchRolling,
+    batch_rolling: BatchKernel,
     timings: StepTimings,
     vel_pred: Vec<Vec3>,
     omega_pred: Vec<Vec3>,
@@ -138,6 +138,9 @@ pub struct Simulation {
     pool: Arc<rayon::ThreadPool>,
     threads: usize,
     series: Option<FrameSeries>,
+    /// Particles removed so far, and the kinetic plus potential energy they took.
+    removed_count: u64,
+    removed_energy: f64,
 }
 
 /// Whether a force computation advances the contact springs by the time step.

@@ -192,7 +192,7 @@ impl Simulation {
         self.timings.separate_drifts += 1;
         let t1 = Instant::now();
         if moved_far {
-            self.rebuild()?;
+            self.rebuild(None)?;
         }
         let t2 = Instant::now();
         self.pair_forces(true, true, None, Springs::Advance);
@@ -224,8 +224,22 @@ impl Simulation {
         }
         match bad {
             None => Ok(()),
+            Some(i) if self.scene.run.remove_outside_domain && self.left_domain(i) => {
+                // Leaving is no error here: every particle outside goes (a fast one
+                // elsewhere is caught by the next step's check).
+                let domain = self.domain;
+                let outside = |i: usize, p: &Particles| p.pos[i].iter().all(|c| c.is_finite()) && !domain.contains(&p.pos[i]);
+                self.remove_particles(outside)?;
+                Ok(())
+            }
             Some(i) => Err(self.instability(i)),
         }
+    }
+
+    /// Whether particle `i` (dense index) has a finite state outside the domain.
+    fn left_domain(&self, i: usize) -> bool {
+        let p = &self.particles;
+        p.pos[i].iter().chain(p.vel[i].iter()).all(|c| c.is_finite()) && !self.domain.contains(&p.pos[i])
     }
 
     /// Describes why particle `i` (dense index) is unstable: its state is not finite,

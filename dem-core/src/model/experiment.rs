@@ -1,0 +1,331 @@
+//! Runs a model's stages: the experiment runner.
+//!
+//! Each stage starts by applying its settings (time step, frozen and released types,
+//! the providers' `on_stage`: walls that start or stop), then steps until its length
+//! or one of its conditions; `[[remove]]` regions drop particles as they leave. Frames
+//! go to one `.pvd` series; a checkpoint is written every `output.checkpoint_every`
+//! steps and at the end of every stage (`after-<stage>.ckpt`), with the runner's
+//! state beside it (`.json`), so a run resumes where it stopped and a settled state
+//! seeds other runs ([`Experiment::branch`]).
+
+use super::Model;
+use crate::energy::EnergyBudget;
+use crate::error::{ConfigError, RunError};
+use crate::output::write_atomic;
+use crate::simulation::Simulation;
+use crate::stage::StageSpec;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What one stage did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageReport {
+    /// Stage name.
+    pub name: String,
+    /// Simulated time at its start and end [s].
+    pub start_time: f64,
+    /// Simulated time at its end [s].
+    pub end_time: f64,
+    /// Steps it took.
+    pub steps: u64,
+    /// Why it ended (`length`, or the condition that held).
+    pub ended_by: String,
+    /// Particles removed during it, per `[[remove]]` region (and `domain`).
+    pub removed: Vec<(String, u64)>,
+}
+
+/// Where an experiment stands: saved with every checkpoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentState {
+    /// Step of the simulation this state belongs to.
+    pub step: u64,
+    /// Index of the current stage.
+    pub stage: usize,
+    /// Whether the current stage's start settings were applied.
+    pub started: bool,
+    /// Time and step at which the current stage started.
+    pub start_time: f64,
+    /// Step at which the current stage started.
+    pub start_step: u64,
+    /// Length of the current stage in steps.
+    pub length: u64,
+    /// Removals during the current stage, per region.
+    pub removed: Vec<(String, u64)>,
+    /// The stages done.
+    pub done: Vec<StageReport>,
+}
+
+/// What a whole run did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentSummary {
+    /// The stages, in order.
+    pub stages: Vec<StageReport>,
+    /// Steps done by this call.
+    pub steps: u64,
+    /// Wall-clock seconds of this call.
+    pub seconds: f64,
+    /// Particle-steps per second of this call.
+    pub particle_steps_per_second: f64,
+    /// Energy budget at the start and end of this call.
+    pub energy_start: EnergyBudget,
+    /// Energy budget at the end.
+    pub energy: EnergyBudget,
+    /// The `.pvd` index of the frames, if any.
+    pub pvd: Option<PathBuf>,
+    /// The model's run-cache hash.
+    pub model_hash: String,
+}
+
+/// A model built into a simulation, with the stage it is in.
+pub struct Experiment {
+    model: Model,
+    sim: Simulation,
+    stages: Vec<StageSpec>,
+    state: ExperimentState,
+}
+
+impl Experiment {
+    /// Builds the model's simulation, at the start of its first stage. Without
+    /// `[[stage]]` tables the run is one stage, `run`, of `[run]`'s length.
+    pub fn new(model: Model) -> Result<Experiment, ConfigError> {
+        let sim = model.build()?;
+        let mut stages = model.scene().stages.clone();
+        if stages.is_empty() {
+            stages.push(StageSpec {
+                name: "run".into(),
+                duration: None,
+                steps: Some(sim.scheduled_steps()),
+                until: Vec::new(),
+                min_duration: 0.0,
+                check_every: 100,
+                dt: None,
+                freeze: Vec::new(),
+                release: Vec::new(),
+                output_every: None,
+            });
+        }
+        Ok(Experiment { model, sim, stages, state: ExperimentState::default() })
+    }
+
+    /// The simulation.
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The simulation, mutable.
+    pub fn simulation_mut(&mut self) -> &mut Simulation {
+        &mut self.sim
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Where the run stands.
+    pub fn state(&self) -> &ExperimentState {
+        &self.state
+    }
+
+    /// The stages.
+    pub fn stages(&self) -> &[StageSpec] {
+        &self.stages
+    }
+
+    /// Restores the checkpoint `path` (and its runner state beside it, `path` with
+    /// extension `json`), written by a run of this same model: the run continues
+    /// bit-identically.
+    pub fn resume(&mut self, path: &Path) -> Result<(), RunError> {
+        self.sim.restore_checkpoint(path)?;
+        self.load_state(path)
+    }
+
+    /// Seeds this run from a state another run of the same geometry wrote (particles,
+    /// velocities, spins, contact histories, wall and bond states, the stage reached),
+    /// with this model's parameters: the fill-once, branch-many pattern. The contact
+    /// laws, bond parameters and wall motions are this model's; everything that moves
+    /// comes from the state. With unchanged parameters the branch continues
+    /// bit-identically to the run that wrote the state.
+    pub fn branch(&mut self, path: &Path) -> Result<(), RunError> {
+        self.sim.restore_checkpoint_from_other_model(path)?;
+        self.load_state(path)
+    }
+
+    fn load_state(&mut self, path: &Path) -> Result<(), RunError> {
+        let side = path.with_extension("json");
+        let err = |m: String| RunError::Checkpoint { path: side.display().to_string(), message: m };
+        let text = std::fs::read_to_string(&side).map_err(|e| err(format!("cannot read the runner state: {e}")))?;
+        let state: ExperimentState = serde_json::from_str(&text).map_err(|e| err(format!("not a runner state: {e}")))?;
+        if state.step != self.sim.step_count() {
+            return Err(err(format!(
+                "belongs to step {}, the checkpoint to step {}: the pair was not written together",
+                state.step,
+                self.sim.step_count()
+            )));
+        }
+        if state.stage > self.stages.len() {
+            return Err(err(format!("is in stage {} of a model with {} stages", state.stage + 1, self.stages.len())));
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    /// Writes a checkpoint and the runner state beside it (each atomically).
+    pub fn save(&mut self, path: &Path) -> Result<(), RunError> {
+        self.state.step = self.sim.step_count();
+        self.sim.save_checkpoint(path)?;
+        let text = serde_json::to_string_pretty(&self.state)
+            .map_err(|e| RunError::Checkpoint { path: path.display().to_string(), message: e.to_string() })?;
+        write_atomic(&path.with_extension("json"), text.as_bytes())?;
+        Ok(())
+    }
+
+    /// Runs the remaining stages, writing frames and checkpoints into the scene's
+    /// `output.dir` (if any). `progress(sim, stage)` is called after every step.
+    pub fn run(&mut self, mut progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+        let out = self.sim.scene().output.clone();
+        let dir = out.dir.as_ref().map(PathBuf::from);
+        let started = std::time::Instant::now();
+        let first_step = self.sim.step_count();
+        let energy_start = self.sim.energy();
+        if let Some(d) = &dir
+            && (self.sim.step_count() == 0 || self.sim.pvd_path().is_none())
+        {
+            self.sim.write_frame(d)?;
+        }
+        let removes = self.model.scene().remove.clone();
+        while self.state.stage < self.stages.len() {
+            let stage = self.stages[self.state.stage].clone();
+            if !self.state.started {
+                self.start_stage(&stage)?;
+            }
+            let every = stage.output_every.unwrap_or(out.every);
+            let ended_by = loop {
+                let done = self.sim.step_count() - self.state.start_step;
+                if done >= self.state.length {
+                    break "length".to_string();
+                }
+                let stage_time = self.sim.time() - self.state.start_time;
+                if done > 0
+                    && done.is_multiple_of(stage.check_every)
+                    && stage_time >= stage.min_duration
+                    && let Some(c) = self.holding_condition(&stage)?
+                {
+                    break c;
+                }
+                let before = self.sim.removed_count();
+                if let Err(e) = self.sim.step() {
+                    if let Some(d) = &dir {
+                        let _ = self.sim.write_frame(d);
+                    }
+                    return Err(e);
+                }
+                self.count_removed("domain", self.sim.removed_count() - before);
+                let active_stage = self.state.stage;
+                for r in &removes {
+                    let from = r.from_stage.as_ref().and_then(|s| self.stages.iter().position(|st| &st.name == s)).unwrap_or(0);
+                    if active_stage >= from && self.sim.step_count().is_multiple_of(r.every) {
+                        let region = r.region.clone();
+                        let n = self.sim.remove_particles(|i, p| !region.contains(&p.pos[i]))?;
+                        self.count_removed(&r.name, n as u64);
+                    }
+                }
+                progress(&self.sim, &stage.name);
+                if let Some(d) = &dir {
+                    if every > 0 && self.sim.step_count().is_multiple_of(every) {
+                        self.sim.write_frame(d)?;
+                    }
+                    if out.checkpoint_every > 0 && self.sim.step_count().is_multiple_of(out.checkpoint_every) {
+                        self.save(&d.join("checkpoint.ckpt"))?;
+                    }
+                }
+            };
+            let report = StageReport {
+                name: stage.name.clone(),
+                start_time: self.state.start_time,
+                end_time: self.sim.time(),
+                steps: self.sim.step_count() - self.state.start_step,
+                ended_by,
+                removed: std::mem::take(&mut self.state.removed),
+            };
+            self.state.done.push(report);
+            self.state.stage += 1;
+            self.state.started = false;
+            if let Some(d) = &dir {
+                self.sim.write_frame(d)?;
+                self.save(&d.join(format!("after-{}.ckpt", stage.name)))?;
+            }
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let steps = self.sim.step_count() - first_step;
+        Ok(ExperimentSummary {
+            stages: self.state.done.clone(),
+            steps,
+            seconds,
+            particle_steps_per_second: steps as f64 * self.sim.particles().len() as f64 / seconds.max(1e-12),
+            energy_start,
+            energy: self.sim.energy(),
+            pvd: self.sim.pvd_path().map(Path::to_path_buf),
+            model_hash: self.model.hash(),
+        })
+    }
+
+    /// Applies a stage's start settings and fixes its length in steps.
+    fn start_stage(&mut self, stage: &StageSpec) -> Result<(), RunError> {
+        let field = format!("stage `{}`", stage.name);
+        if let Some(dt) = stage.dt {
+            self.sim.set_dt(dt).map_err(|e| ConfigError::invalid(format!("{field}.dt"), dt, e.to_string()))?;
+        }
+        for (names, frozen) in [(&stage.freeze, true), (&stage.release, false)] {
+            for name in names {
+                let kind = self.sim.scene().type_index(&format!("{field}.freeze"), name)?;
+                self.sim.set_frozen_type(kind, frozen)?;
+            }
+        }
+        let time = self.sim.time();
+        for p in self.sim.providers_mut() {
+            p.on_stage(&stage.name, time);
+        }
+        self.state.length = match (stage.duration, stage.steps) {
+            (Some(d), _) => (d / self.sim.dt()).round().max(1.0) as u64,
+            (None, Some(s)) => s,
+            (None, None) => 0,
+        };
+        self.state.start_time = time;
+        self.state.start_step = self.sim.step_count();
+        self.state.started = true;
+        self.state.removed.clear();
+        Ok(())
+    }
+
+    /// The first of the stage's conditions that holds, described.
+    fn holding_condition(&self, stage: &StageSpec) -> Result<Option<String>, ConfigError> {
+        for c in &stage.until {
+            let value =
+                if c.quantity == "stage_time" { Some(self.sim.time() - self.state.start_time) } else { self.sim.observe(&c.quantity) };
+            let Some(v) = value else {
+                return Err(ConfigError::Unknown {
+                    field: format!("stage `{}`.until.quantity", stage.name),
+                    what: "quantity".into(),
+                    name: c.quantity.clone(),
+                    known: std::iter::once("stage_time".to_string()).chain(self.sim.observables()).collect::<Vec<_>>().join(", "),
+                });
+            };
+            if c.holds(v) {
+                let (op, x) = if c.below.is_some_and(|b| v < b) { ("<", c.below) } else { (">", c.above) };
+                return Ok(Some(format!("{} = {v:.3e} {op} {:e}", c.quantity, x.unwrap_or_default())));
+            }
+        }
+        Ok(None)
+    }
+
+    fn count_removed(&mut self, name: &str, n: u64) {
+        if n == 0 {
+            return;
+        }
+        match self.state.removed.iter_mut().find(|(r, _)| r == name) {
+            Some(e) => e.1 += n,
+            None => self.state.removed.push((name.to_string(), n)),
+        }
+    }
+}

@@ -1,0 +1,389 @@
+//! The model document: one TOML file that holds a whole experiment (the scene, its
+//! stages and removal regions, and the sections other crates register: walls, bonds
+//! ...), parameters addressed by name, and one content hash over everything that
+//! determines a result.
+//!
+//! A crate that adds forces to a run (dem-geometry's walls, dem-bonds' bonds) also
+//! adds a [`Section`] to the [`ModelRegistry`]: the top-level keys it reads, how to
+//! check them (its canonical form for the hash, the files it references, its tunable
+//! parameters) and how to build its force provider. dem-core never learns of them.
+//!
+//! ```
+//! use dem_core::model::{Model, ModelRegistry};
+//! let registry = ModelRegistry::with_core();
+//! let mut model = Model::from_toml(r#"
+//!     seed = 3
+//!     [domain]
+//!     lo = [-0.01, -0.01, 0.0]
+//!     hi = [0.01, 0.01, 0.02]
+//!     [run]
+//!     duration = 0.001
+//!     [[material]]
+//!     name = "glass"
+//!     youngs_modulus = 4.8e10
+//!     poisson = 0.2
+//!     density = 2800.0
+//!     [[particle_type]]
+//!     name = "bead"
+//!     material = "glass"
+//!     [[interaction]]
+//!     materials = ["glass", "glass"]
+//!     restitution = 0.5
+//!     static_friction = 0.3
+//!     [[particles]]
+//!     kind = "region"
+//!     type = "bead"
+//!     count = 20
+//!     radius = 0.001
+//!     region = { cylinder = { base = [0.0, 0.0, 0.001], radius = 0.008, height = 0.015 } }
+//! "#, ".", &registry).unwrap();
+//! let before = model.hash();
+//! model.set("interaction.glass.glass.static_friction", 0.5).unwrap();
+//! assert_eq!(model.get("interaction.glass.glass.static_friction").unwrap(), 0.5);
+//! assert_ne!(model.hash(), before);
+//! // Bounds are enforced, naming the path.
+//! let err = model.set("interaction.glass.glass.static_friction", 5.0).unwrap_err().to_string();
+//! assert!(err.contains("interaction.glass.glass.static_friction"), "{err}");
+//! let sim = model.build().unwrap();
+//! assert_eq!(sim.particles().len(), 20);
+//! ```
+
+mod experiment;
+mod hash;
+mod params;
+mod path;
+
+pub use experiment::{Experiment, ExperimentState, ExperimentSummary, StageReport};
+pub use hash::{code_version, fnv1a};
+pub use params::Param;
+pub use path::{get_path, set_path};
+
+use crate::contact::{EffectRegistry, ParamInfo};
+use crate::error::ConfigError;
+use crate::scene::{SCENE_KEYS, Scene};
+use crate::simulation::Simulation;
+use serde::de::DeserializeOwned;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// What a [`Section`] found when it checked its part of a document.
+#[derive(Clone, Debug, Default)]
+pub struct SectionInfo {
+    /// The part after defaults, as the section reads it (hashed; key order does not matter).
+    pub canonical: serde_json::Value,
+    /// Files the part references (meshes, bond tables): their contents are hashed.
+    pub files: Vec<PathBuf>,
+    /// Its tunable parameters, with their current values.
+    pub params: Vec<Param>,
+}
+
+/// One part of a model document that another crate reads (walls, bonds ...).
+pub trait Section: Send + Sync {
+    /// Short name, for messages (`walls`).
+    fn name(&self) -> &'static str;
+    /// The top-level keys of the document it owns (`["wall", "load_cells"]`).
+    fn keys(&self) -> &'static [&'static str];
+    /// Parses and validates its part (`part.parse()`), against the scene.
+    fn check(&self, part: &Part, scene: &Scene) -> Result<SectionInfo, ConfigError>;
+    /// Adds its force providers to a simulation built from the scene.
+    fn build(&self, part: &Part, sim: &mut Simulation, effects: &EffectRegistry) -> Result<(), ConfigError>;
+}
+
+/// A section's view of the document: the text, the keys it owns, the directory
+/// relative paths start from.
+pub struct Part<'a> {
+    text: &'a str,
+    keys: &'static [&'static str],
+    file: &'a str,
+    base_dir: &'a Path,
+}
+
+impl Part<'_> {
+    /// Whether the document holds any of the section's keys.
+    pub fn is_present(&self) -> bool {
+        toml::from_str::<toml::Table>(self.text).is_ok_and(|t| self.keys.iter().any(|k| t.contains_key(*k)))
+    }
+
+    /// Deserialises the section's keys into `T` (the other keys of the document are
+    /// not seen, so `T` may deny unknown fields); errors name the file and the line.
+    pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
+        parse_part(self.text, self.file, |k| self.keys.contains(&k))
+    }
+
+    /// The directory relative file paths in the part start from.
+    pub fn base_dir(&self) -> &Path {
+        self.base_dir
+    }
+
+    /// The document's name (file path), for messages.
+    pub fn file(&self) -> &str {
+        self.file
+    }
+}
+
+/// Deserialises the top-level keys of `text` for which `keep` holds into `T`, with
+/// line numbers in errors.
+fn parse_part<T: DeserializeOwned>(text: &str, file: &str, keep: impl Fn(&str) -> bool) -> Result<T, ConfigError> {
+    let located = |mut e: toml::de::Error| {
+        e.set_input(Some(text));
+        ConfigError::Parse(format!("{file}: {e}"))
+    };
+    let mut root = toml::de::DeTable::parse(text).map_err(located)?;
+    let others: Vec<_> = root.get_ref().keys().filter(|k| !keep(k.get_ref())).cloned().collect();
+    for k in others {
+        root.get_mut().remove(&k);
+    }
+    T::deserialize(toml::de::Deserializer::from(root)).map_err(located)
+}
+
+/// The effects and sections a model document may use.
+#[derive(Clone, Default)]
+pub struct ModelRegistry {
+    effects: EffectRegistry,
+    sections: Vec<Arc<dyn Section>>,
+}
+
+impl ModelRegistry {
+    /// dem-core's effects and no sections.
+    pub fn with_core() -> Self {
+        ModelRegistry { effects: EffectRegistry::with_core(), sections: Vec::new() }
+    }
+
+    /// The contact effects.
+    pub fn effects(&self) -> &EffectRegistry {
+        &self.effects
+    }
+
+    /// The contact effects, to register more (`dem_jkr::register(r.effects_mut())`).
+    pub fn effects_mut(&mut self) -> &mut EffectRegistry {
+        &mut self.effects
+    }
+
+    /// Registers a section (a later one with the same name replaces the earlier).
+    pub fn add_section(&mut self, section: impl Section + 'static) {
+        self.sections.retain(|s| s.name() != section.name());
+        self.sections.push(Arc::new(section));
+    }
+
+    /// The sections.
+    pub fn sections(&self) -> impl Iterator<Item = &dyn Section> {
+        self.sections.iter().map(|s| s.as_ref())
+    }
+
+    fn owner(&self, key: &str) -> Option<&dyn Section> {
+        self.sections().find(|s| s.keys().contains(&key))
+    }
+}
+
+/// A parsed, validated model document.
+#[derive(Clone)]
+pub struct Model {
+    doc: toml::Table,
+    file: String,
+    base_dir: PathBuf,
+    scene: Scene,
+    sections: Vec<(usize, SectionInfo)>,
+    /// The hash of the referenced files' paths and contents, as they were read.
+    files_hash: u64,
+    registry: Arc<ModelRegistry>,
+}
+
+impl std::fmt::Debug for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Model").field("file", &self.file).field("doc", &self.doc).finish()
+    }
+}
+
+impl Model {
+    /// Reads a model document; relative paths in it start from its directory.
+    pub fn from_file(path: &Path, registry: &ModelRegistry) -> Result<Model, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Parse(format!("cannot read {}: {e}", path.display())))?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::parse(&text, &path.display().to_string(), &base, Arc::new(registry.clone()))
+    }
+
+    /// Parses a model document; relative paths in it start from `base_dir`.
+    pub fn from_toml(text: &str, base_dir: impl AsRef<Path>, registry: &ModelRegistry) -> Result<Model, ConfigError> {
+        Self::parse(text, "model", base_dir.as_ref(), Arc::new(registry.clone()))
+    }
+
+    fn parse(text: &str, file: &str, base_dir: &Path, registry: Arc<ModelRegistry>) -> Result<Model, ConfigError> {
+        let doc: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Parse(format!("{file}: {e}")))?;
+        for key in doc.keys() {
+            if !SCENE_KEYS.contains(&key.as_str()) && registry.owner(key).is_none() {
+                let mut known: Vec<&str> = SCENE_KEYS.to_vec();
+                known.extend(registry.sections().flat_map(|s| s.keys().iter().copied()));
+                return Err(ConfigError::Parse(format!("{file}: unknown key `{key}`; known top-level keys: {}", known.join(", "))));
+            }
+        }
+        let scene: Scene = parse_part(text, file, |k| SCENE_KEYS.contains(&k))?;
+        scene.validate_stages()?;
+        let mut sections = Vec::new();
+        for (k, s) in registry.sections.iter().enumerate() {
+            let part = Part { text, keys: s.keys(), file, base_dir };
+            if part.is_present() {
+                sections.push((k, s.check(&part, &scene)?));
+            }
+        }
+        let mut files_hash = 0xcbf2_9ce4_8422_2325;
+        for f in sections.iter().flat_map(|(_, info)| &info.files) {
+            let bytes = std::fs::read(f).map_err(|e| ConfigError::Parse(format!("{file}: cannot read {}: {e}", f.display())))?;
+            files_hash = fnv1a(fnv1a(files_hash, f.display().to_string().as_bytes()), &bytes);
+        }
+        let model = Model { doc, file: file.into(), base_dir: base_dir.into(), scene, sections, files_hash, registry };
+        model.check_bounds()?;
+        Ok(model)
+    }
+
+    /// The scene part (particles, materials, laws, stages ...).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The document as TOML (with the values [`set`](Self::set) changed).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.doc).unwrap_or_default()
+    }
+
+    /// The document's name, for messages.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// The registry the model was read with.
+    pub fn registry(&self) -> &ModelRegistry {
+        &self.registry
+    }
+
+    /// The number at `path` (see [`get_path`] for the path syntax).
+    pub fn get(&self, path: &str) -> Result<f64, ConfigError> {
+        let v = get_path(&self.doc, path)?;
+        v.as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .ok_or_else(|| ConfigError::invalid(path, v.to_string(), "is not a number; use `set_value` for other values"))
+    }
+
+    /// Sets the number at `path` and checks the whole document again (bounds
+    /// included): on an error the model is left as it was.
+    pub fn set(&mut self, path: &str, value: f64) -> Result<(), ConfigError> {
+        if !value.is_finite() {
+            return Err(ConfigError::invalid(path, value, "must be a finite number"));
+        }
+        let old = get_path(&self.doc, path).ok().cloned();
+        // Whole numbers stay integers where the document had one or had none (a
+        // count must stay an integer; a float field reads an integer too).
+        let v = match old {
+            Some(toml::Value::Float(_)) => toml::Value::Float(value),
+            _ if value.fract() == 0.0 && value.abs() < 9e15 => toml::Value::Integer(value as i64),
+            _ => toml::Value::Float(value),
+        };
+        self.set_value(path, v)
+    }
+
+    /// Sets any value (a string, an array ...) at `path`, checking the document again.
+    pub fn set_value(&mut self, path: &str, value: toml::Value) -> Result<(), ConfigError> {
+        let mut doc = self.doc.clone();
+        set_path(&mut doc, path, value)?;
+        let text = toml::to_string(&doc).map_err(|e| ConfigError::invalid(path, "?", format!("cannot write the document: {e}")))?;
+        let next = Self::parse(&text, &self.file, &self.base_dir, self.registry.clone())?;
+        *self = Model { file: self.file.clone(), ..next };
+        Ok(())
+    }
+
+    /// Applies `path=value` settings (the command line's `--set`).
+    pub fn apply_settings(&mut self, settings: &[String]) -> Result<(), ConfigError> {
+        for s in settings {
+            let Some((path, value)) = s.split_once('=') else {
+                return Err(ConfigError::invalid("--set", s, "write PATH=VALUE, e.g. interaction.straw.straw.rolling_friction=0.01"));
+            };
+            let (path, value) = (path.trim(), value.trim());
+            match value.parse::<f64>() {
+                Ok(x) => self.set(path, x)?,
+                Err(_) => {
+                    let v: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                        .ok()
+                        .and_then(|mut t| t.remove("v"))
+                        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+                    self.set_value(path, v)?
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets the global seed (replicates: the same model, other packings).
+    pub fn set_seed(&mut self, seed: u64) -> Result<(), ConfigError> {
+        self.set_value("seed", toml::Value::Integer(seed as i64 & i64::MAX))
+    }
+
+    /// Every tunable parameter with its path, current value, units, bounds and probe
+    /// amplitude: the scene's (materials, interactions, contact effects) and the
+    /// sections'.
+    pub fn params(&self) -> Vec<Param> {
+        let mut out = params::scene_params(&self.scene, &self.registry.effects);
+        for (_, info) in &self.sections {
+            out.extend(info.params.iter().cloned());
+        }
+        out
+    }
+
+    fn check_bounds(&self) -> Result<(), ConfigError> {
+        for p in self.params() {
+            p.check()?;
+        }
+        Ok(())
+    }
+
+    /// The hash of everything that determines a result but the code: the document
+    /// after defaults (key order and formatting do not matter) and the contents of
+    /// every file it references, as they were when the document was read.
+    pub fn physics_hash(&self) -> u64 {
+        fnv1a(self.files_hash, self.canonical().to_string().as_bytes())
+    }
+
+    /// The run-cache key: [`physics_hash`](Self::physics_hash), the registered
+    /// effects and sections, and the code version ([`code_version`]), as 32 hex digits.
+    pub fn hash(&self) -> String {
+        let mut code = code_version();
+        for e in self.registry.effects.iter() {
+            code.push_str(&format!("|{}:{}:{:?}", e.keyword, e.stage.keyword(), e.params));
+        }
+        for s in self.registry.sections() {
+            code.push_str(&format!("|section {}:{:?}", s.name(), s.keys()));
+        }
+        let physics = self.physics_hash();
+        let a = fnv1a(physics, code.as_bytes());
+        let b = fnv1a(a ^ 0x9e37_79b9_7f4a_7c15, code.as_bytes());
+        format!("{a:016x}{b:016x}")
+    }
+
+    /// The document after defaults, as JSON with sorted keys.
+    fn canonical(&self) -> serde_json::Value {
+        let mut scene = self.scene.clone();
+        scene.run.threads = 0;
+        scene.output = crate::scene::OutputSettings::default();
+        let mut map = serde_json::Map::new();
+        map.insert("scene".into(), serde_json::to_value(&scene).unwrap_or_default());
+        for (k, info) in &self.sections {
+            map.insert(self.registry.sections[*k].name().into(), info.canonical.clone());
+        }
+        serde_json::Value::Object(map)
+    }
+
+    /// Builds the simulation: the scene, then each section's force providers.
+    pub fn build(&self) -> Result<Simulation, ConfigError> {
+        let mut sim = Simulation::from_scene(&self.scene, &self.registry.effects)?;
+        let text = self.to_toml();
+        for (k, _) in &self.sections {
+            let s = &self.registry.sections[*k];
+            let part = Part { text: &text, keys: s.keys(), file: &self.file, base_dir: &self.base_dir };
+            s.build(&part, &mut sim, &self.registry.effects)?;
+        }
+        Ok(sim)
+    }
+}
+
+/// A parameter's metadata for a value a section reads (path, value, info).
+pub fn param(path: impl Into<String>, value: f64, info: ParamInfo) -> Param {
+    Param { path: path.into(), value, info }
+}

@@ -1,0 +1,177 @@
+//! An experiment as a list of stages (`[[stage]]`): fill, settle, lift, settle ...
+//! Each stage runs until its length (`duration` or `steps`) is reached, or earlier
+//! when one of its `until` conditions holds; at its start it can freeze or release
+//! particle types, change the time step and the frame interval, and walls can start
+//! or stop moving (`dem-geometry`: `start = "lift"`). `[[remove]]` keeps only the
+//! particles inside a region; what it removes is counted by stage.
+//!
+//! ```toml
+//! [[stage]]
+//! name = "settle"
+//! duration = 0.5                     # at most
+//! until = [{ quantity = "kinetic_energy", below = 1e-7 }]
+//! min_duration = 0.05                # conditions are tested after this
+//!
+//! [[stage]]
+//! name = "lift"
+//! duration = 1.0
+//!
+//! [[remove]]
+//! name = "apron"
+//! region = { cylinder = { base = [0.0, 0.0, -0.01], radius = 0.1, height = 0.2 } }
+//! ```
+//!
+//! Quantities for conditions: `time`, `stage_time`, `kinetic_energy` [J],
+//! `kinetic_energy_per_particle` [J], `max_speed` [m/s], `particles`, `removed`, and
+//! whatever the force providers report ([`ForceProvider::observe`](crate::ForceProvider::observe):
+//! `wall.<name>.displacement`, `wall.<name>.force`, `bonds.broken` ...).
+
+use crate::error::{ConfigError, positive};
+use crate::region::Region;
+use serde::{Deserialize, Serialize};
+
+/// `[[stage]]`: one stage of an experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageSpec {
+    /// Name (wall motions and outputs refer to it; reports list removals by it).
+    pub name: String,
+    /// Longest simulated time of the stage [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    /// Longest step count of the stage (used when `duration` is absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// The stage ends early when any of these holds.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub until: Vec<Condition>,
+    /// The conditions are tested only after this much of the stage [s].
+    #[serde(default)]
+    pub min_duration: f64,
+    /// Test the conditions every this many steps.
+    #[serde(default = "default_check_every")]
+    pub check_every: u64,
+    /// Time step of the stage [s] (default: the run's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Particle types frozen at the start of the stage.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub freeze: Vec<String>,
+    /// Particle types released at the start of the stage.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub release: Vec<String>,
+    /// Frame interval during the stage in steps (default: `output.every`; 0: none but the last).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_every: Option<u64>,
+}
+
+fn default_check_every() -> u64 {
+    100
+}
+
+/// A condition on an observed quantity: it holds when the value is below `below`
+/// (if given) or above `above` (if given).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Condition {
+    /// The quantity (see the module docs).
+    pub quantity: String,
+    /// Holds when the quantity is below this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub below: Option<f64>,
+    /// Holds when the quantity is above this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub above: Option<f64>,
+}
+
+impl Condition {
+    /// Whether the condition holds for `value`.
+    pub fn holds(&self, value: f64) -> bool {
+        self.below.is_some_and(|b| value < b) || self.above.is_some_and(|a| value > a)
+    }
+}
+
+impl StageSpec {
+    /// Checks the stage; `field` is its path in the scene.
+    pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        if self.name.is_empty() {
+            return Err(ConfigError::invalid(format!("{field}.name"), "\"\"", "give the stage a name"));
+        }
+        match (self.duration, self.steps) {
+            (Some(d), _) => {
+                positive(&format!("{field}.duration"), d)?;
+                if d > 1e6 {
+                    return Err(ConfigError::invalid(format!("{field}.duration"), d, "must be at most 1e6 s"));
+                }
+            }
+            (None, Some(_)) => {}
+            (None, None) => {
+                return Err(ConfigError::invalid(
+                    format!("{field}.duration"),
+                    "missing",
+                    "give `duration` [s] or `steps`: the longest the stage may run (`until` can end it earlier)",
+                ));
+            }
+        }
+        if !(self.min_duration.is_finite() && self.min_duration >= 0.0) {
+            return Err(ConfigError::invalid(format!("{field}.min_duration"), self.min_duration, "must be a finite time >= 0 [s]"));
+        }
+        if self.check_every == 0 {
+            return Err(ConfigError::invalid(format!("{field}.check_every"), 0, "must be at least 1 step"));
+        }
+        if let Some(dt) = self.dt {
+            positive(&format!("{field}.dt"), dt)?;
+        }
+        for (k, c) in self.until.iter().enumerate() {
+            let f = format!("{field}.until[{k}]");
+            if c.below.is_none() && c.above.is_none() {
+                return Err(ConfigError::invalid(format!("{f}.below"), "missing", "give `below` or `above`"));
+            }
+            for v in [c.below, c.above].into_iter().flatten() {
+                if !v.is_finite() {
+                    return Err(ConfigError::invalid(f.clone(), v, "thresholds must be finite numbers"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `[[remove]]`: particles outside `region` are removed (and counted), every
+/// `every` steps. A pile's apron, or material that falls off a plate, leaves the run
+/// instead of running across an infinite floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RemoveSpec {
+    /// Name, for reports.
+    pub name: String,
+    /// The region whose particles are kept.
+    pub region: Region,
+    /// Test every this many steps.
+    #[serde(default = "default_check_every")]
+    pub every: u64,
+    /// Only from this stage on (default: from the start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_stage: Option<String>,
+}
+
+impl RemoveSpec {
+    /// Checks the spec; `field` is its path in the scene.
+    pub fn validate(&self, field: &str, stages: &[StageSpec]) -> Result<(), ConfigError> {
+        self.region.validate(&format!("{field}.region"))?;
+        if self.every == 0 {
+            return Err(ConfigError::invalid(format!("{field}.every"), 0, "must be at least 1 step"));
+        }
+        if let Some(s) = &self.from_stage
+            && !stages.iter().any(|st| &st.name == s)
+        {
+            return Err(ConfigError::Unknown {
+                field: format!("{field}.from_stage"),
+                what: "stage".into(),
+                name: s.clone(),
+                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+            });
+        }
+        Ok(())
+    }
+}
