@@ -13,10 +13,11 @@
 //! results to gather in a second pass. Nor is any pair's force kept: storing it cost
 //! 6 % of a million-particle step (`Simulation::contacts` evaluates it again when asked).
 //!
-//! Contacts of the core law are evaluated [`LANES`] at a time through
-//! [`ContactBatch`]; any other law goes through its effect list pair by pair.
+//! Contacts of the core law, with or without a batched cohesion effect, are evaluated
+//! [`LANES`] at a time through [`ContactBatch`]; any other law goes through its effect
+//! list pair by pair.
 
-use crate::contact::batch::{BatchParams, BatchRolling, ContactBatch, LANES, PairInput};
+use crate::contact::batch::{BatchKernel, BatchParams, BatchRolling, ContactBatch, LANES, PairInput, STATE_SLOTS};
 use crate::contact::{ContactKinematics, ContactLaw};
 use crate::integrate::Drift;
 use crate::math::Vec3;
@@ -327,7 +328,8 @@ pub(crate) struct PairContext<'a> {
     pub laws: &'a [ContactLaw],
     /// Batch constants per law (`None`: the law runs pair by pair).
     pub batch: &'a [Option<BatchParams>],
-    pub rolling: BatchRolling,
+    /// The kernel of the batched laws (rolling model and cohesion effect).
+    pub rolling: BatchKernel,
     pub law_index: &'a [u16],
     pub ntypes: usize,
     pub stride: usize,
@@ -489,15 +491,15 @@ impl PairContext<'_> {
         losses
     }
 
-    /// History slots per pair when every law batches (with the same rolling model) and
-    /// none acts beyond touching: the pair loop then needs no law dispatch per pair.
+    /// History slots per pair when every law batches (with the same kernel): the pair
+    /// loop then needs no law dispatch per pair. Laws that act beyond touching (JKR)
+    /// batch every pair within the largest reach; the kernel tells which of them hold.
     fn uniform_slots(&self) -> Option<usize> {
-        let slots = if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 };
+        let slots = self.rolling.slots();
         let uniform = !self.laws.is_empty()
             && self.batch.iter().all(Option::is_some)
-            && self.laws.iter().all(|l| l.state_len() == slots && !l.has_reach())
-            && self.stride == slots
-            && self.reach == 0.0;
+            && self.laws.iter().all(|l| l.state_len() == slots)
+            && self.stride == slots;
         uniform.then_some(slots)
     }
 
@@ -567,8 +569,13 @@ impl PairContext<'_> {
         match (slots, self.periodic) {
             (3, false) => self.pairs_batched::<3, false>(p, pairs, limit, data, sink),
             (3, true) => self.pairs_batched::<3, true>(p, pairs, limit, data, sink),
+            (4, false) => self.pairs_batched::<4, false>(p, pairs, limit, data, sink),
+            (4, true) => self.pairs_batched::<4, true>(p, pairs, limit, data, sink),
             (6, false) => self.pairs_batched::<6, false>(p, pairs, limit, data, sink),
-            _ => self.pairs_batched::<6, true>(p, pairs, limit, data, sink),
+            (6, true) => self.pairs_batched::<6, true>(p, pairs, limit, data, sink),
+            (7, false) => self.pairs_batched::<7, false>(p, pairs, limit, data, sink),
+            (7, true) => self.pairs_batched::<7, true>(p, pairs, limit, data, sink),
+            _ => unreachable!("a batch lane holds 3, 4, 6 or 7 history slots, not {slots}"),
         }
     }
 
@@ -600,7 +607,9 @@ impl PairContext<'_> {
         let npairs = data.touch.len();
         assert!(data.state.len() == npairs * SLOTS);
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
-        let constant_torque = self.rolling == BatchRolling::ConstantTorque;
+        let constant_torque = self.rolling.rolling == BatchRolling::ConstantTorque;
+        // Pairs within the largest reach of a law go to the kernel (0: touching pairs).
+        let reach = self.reach;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
         // list, the firsts and this block's pair arrays; particles are read at i - lo and
         // j - lo, where i lies in lo..limit (checked per range below) and j is replaced by
@@ -639,7 +648,7 @@ impl PairContext<'_> {
                 if PERIODIC {
                     d += unsafe { *self.shifts.get_unchecked(*images.get_unchecked(k) as usize) };
                 }
-                let rs = at_f(p.radius, li) + at_f(p.radius, lj);
+                let rs = at_f(p.radius, li) + at_f(p.radius, lj) + reach;
                 let touching = (d.norm_squared() < rs * rs) & near;
                 let touch = unsafe { *data.touch.get_unchecked(lk) };
                 found[c] = (lk as u32, i as u32, j as u32);
@@ -718,7 +727,7 @@ impl PairContext<'_> {
             // the lane was filled (`pairs_batched`), where state has SLOTS slots per pair.
             let (state, touch) =
                 unsafe { (&mut *(data.state.as_mut_ptr().add(lk * SLOTS) as *mut [f64; SLOTS]), data.touch.get_unchecked_mut(lk)) };
-            for (c, s) in state.iter_mut().enumerate().take(6) {
+            for (c, s) in state.iter_mut().enumerate().take(STATE_SLOTS) {
                 *s = b.state_out[c][l];
             }
             if !b.active[l] {
@@ -909,7 +918,7 @@ impl PairContext<'_> {
         }
         let b = &mut pending.batch;
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
-        let slots = if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 };
+        let slots = self.rolling.slots();
         for (l, &(lk, i, j)) in pending.lanes[..pending.len].iter().enumerate() {
             let lk = lk as usize;
             let st = &mut data.state[lk * self.stride..lk * self.stride + slots];

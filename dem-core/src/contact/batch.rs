@@ -9,7 +9,13 @@
 //! `tangential/mindlin.rs`, `rolling/*.rs`) in the same order, so a batch gives
 //! bit-identical forces, torques, histories and losses to
 //! [`ContactLaw::evaluate`](super::ContactLaw::evaluate) (a property test checks it).
-//! Effects other than the core ones always take the per-pair path.
+//! A cohesion stage batches too when its effect implements [`LaneCohesion`]: its
+//! arithmetic for one contact lives in the effect's own file, written without
+//! branches, and both its per-pair `apply` ([`apply_lane`]) and this kernel call it, so
+//! the two paths are bit-identical by construction. `dem-jkr` plugs `jkr` and `sjkr` in
+//! this way with one registration line each ([`EffectRegistry::add_batched`](super::EffectRegistry::add_batched)).
+//! The core stages (hertz, restitution, mindlin, rolling) are still restated lane-wise
+//! here; other effects (twisting, ...) always take the per-pair path.
 //!
 //! ```
 //! use dem_core::contact::batch::{ContactBatch, PairInput};
@@ -50,6 +56,7 @@
 //! assert_eq!(batch.state_out[3][0], state[3]);
 //! ```
 
+use super::{ContactKinematics, ContactLoad, EffectFactory};
 use crate::math::Vec3;
 
 /// Contacts per batch: 8 fills an AVX-512 register of `f64`, and two of AVX2.
@@ -65,6 +72,197 @@ pub enum BatchRolling {
     ConstantTorque,
     /// `epsd2`.
     Epsd2,
+}
+
+/// Law constants a batched cohesion effect may keep per lane.
+pub const COHESION_PARAMS: usize = 4;
+/// History slots a batched cohesion effect may keep per contact.
+pub const COHESION_SLOTS: usize = 1;
+/// History slots of a batch lane: cohesion, then the tangential spring, then the rolling
+/// spring (the order of the stages, as in the law's flat history).
+pub const STATE_SLOTS: usize = COHESION_SLOTS + 6;
+
+/// What a cohesion effect reads of one contact's geometry (as in
+/// [`ContactKinematics`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LaneGeometry {
+    /// Overlap [m]; negative for a gap.
+    pub overlap: f64,
+    /// Effective radius R* [m].
+    pub r_eff: f64,
+    /// Lever arm of i [m].
+    pub lever_i: f64,
+    /// Lever arm of j [m] (0 for a wall).
+    pub lever_j: f64,
+}
+
+/// The part of a [`ContactLoad`] the cohesion stage reads and rewrites, as plain
+/// scalars (an `Option` becomes a flag and a value, so the kernel can select on it).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct NormalLane {
+    /// [`ContactLoad::active`].
+    pub active: bool,
+    /// [`ContactLoad::normal_elastic`] [N].
+    pub normal_elastic: f64,
+    /// [`ContactLoad::normal_damping`] [N].
+    pub normal_damping: f64,
+    /// [`ContactLoad::normal_cohesion`] [N].
+    pub normal_cohesion: f64,
+    /// Whether [`friction_load`](Self::friction_load) is prescribed
+    /// ([`ContactLoad::friction_load_override`] is `Some`).
+    pub has_friction_load: bool,
+    /// The prescribed friction load [N].
+    pub friction_load: f64,
+}
+
+impl NormalLane {
+    /// The fields of `load`.
+    #[inline(always)]
+    pub fn of(load: &ContactLoad) -> Self {
+        NormalLane {
+            active: load.active,
+            normal_elastic: load.normal_elastic,
+            normal_damping: load.normal_damping,
+            normal_cohesion: load.normal_cohesion,
+            has_friction_load: load.friction_load_override.is_some(),
+            friction_load: load.friction_load_override.unwrap_or(0.0),
+        }
+    }
+
+    /// Writes the fields back into `load`.
+    #[inline(always)]
+    pub fn store(&self, load: &mut ContactLoad) {
+        load.active = self.active;
+        load.normal_elastic = self.normal_elastic;
+        load.normal_damping = self.normal_damping;
+        load.normal_cohesion = self.normal_cohesion;
+        load.friction_load_override = self.has_friction_load.then_some(self.friction_load);
+    }
+}
+
+/// A cohesion effect with a lane-wise form: the arithmetic of one contact, without
+/// branches on the data (selects only), which the batch kernel runs for [`LANES`]
+/// contacts at once and the effect's own `apply` runs for one ([`apply_lane`]), so that
+/// both paths give the same bits. Registered with
+/// [`EffectRegistry::add_batched`](super::EffectRegistry::add_batched).
+pub trait LaneCohesion: Copy + Send + Sync + 'static {
+    /// History slots, as [`ContactEffect::state_len`](super::ContactEffect::state_len)
+    /// (at most [`COHESION_SLOTS`]).
+    const SLOTS: usize;
+    /// Whether the effect can keep a contact loaded at negative overlap (JKR's necking
+    /// branch): the kernel then evaluates the other stages there as the per-pair path
+    /// does (no Hertz force, no damping, zero spring stiffness).
+    const HOLDS_APART: bool;
+    /// Whether [`prepare`](Self::prepare) does anything.
+    const PREPARES: bool = false;
+    /// The law constants one lane needs.
+    fn lane_params(&self) -> [f64; COHESION_PARAMS];
+    /// A value too costly for the vector loop (a cube root), computed lane by lane
+    /// before it and handed to [`lane`](Self::lane) as `aux`. `may_touch` is true at
+    /// least wherever the overlap is >= 0 (the kernel tests the squared distance, with a
+    /// margin). It must be a function of its arguments only.
+    #[inline(always)]
+    fn prepare(_p: &[f64; COHESION_PARAMS], _r_eff: f64, _state: &[f64; COHESION_SLOTS], _may_touch: bool) -> f64 {
+        0.0
+    }
+    /// The effect on one contact: reads and rewrites the normal stage's results and the
+    /// effect's history (`state[..SLOTS]`).
+    fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, aux: f64, state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane);
+}
+
+/// [`ContactEffect::apply`](super::ContactEffect::apply) of a [`LaneCohesion`]: the
+/// lane arithmetic on one contact.
+#[inline(always)]
+pub fn apply_lane<C: LaneCohesion>(c: &C, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+    let p = c.lane_params();
+    let mut s = [0.0; COHESION_SLOTS];
+    s[..C::SLOTS].copy_from_slice(&state[..C::SLOTS]);
+    let g = LaneGeometry { overlap: k.overlap, r_eff: k.r_eff, lever_i: k.lever_i, lever_j: k.lever_j };
+    let aux = if C::PREPARES { C::prepare(&p, k.r_eff, &s, k.overlap >= 0.0) } else { 0.0 };
+    let mut n = NormalLane::of(load);
+    C::lane(&p, &g, aux, &mut s, &mut n);
+    n.store(load);
+    state[..C::SLOTS].copy_from_slice(&s[..C::SLOTS]);
+}
+
+/// No cohesion stage (the core law).
+#[derive(Clone, Copy, Debug)]
+struct NoCohesion;
+
+impl LaneCohesion for NoCohesion {
+    const SLOTS: usize = 0;
+    const HOLDS_APART: bool = false;
+    fn lane_params(&self) -> [f64; COHESION_PARAMS] {
+        [0.0; COHESION_PARAMS]
+    }
+    #[inline(always)]
+    fn lane(_: &[f64; COHESION_PARAMS], _: &LaneGeometry, _: f64, _: &mut [f64; COHESION_SLOTS], _: &mut NormalLane) {}
+}
+
+type KernelFn = fn(&mut ContactBatch, f64, f64);
+
+/// The batch kernel of one cohesion effect, compiled for each rolling model (made by
+/// [`CohesionKernel::of`], in the crate that defines the effect).
+#[derive(Clone, Copy)]
+pub struct CohesionKernel {
+    keyword: &'static str,
+    slots: usize,
+    run: [KernelFn; 3],
+}
+
+impl CohesionKernel {
+    /// The kernel with cohesion effect `C`.
+    pub fn of<C: LaneCohesion + EffectFactory>() -> Self {
+        assert!(C::SLOTS <= COHESION_SLOTS, "`{}` keeps more history than a batch lane holds", C::KEYWORD);
+        CohesionKernel { keyword: C::KEYWORD, slots: C::SLOTS, run: [dispatch::<C, 0>, dispatch::<C, 1>, dispatch::<C, 2>] }
+    }
+
+    /// The effect's keyword.
+    pub fn keyword(&self) -> &'static str {
+        self.keyword
+    }
+}
+
+impl PartialEq for CohesionKernel {
+    /// Kernels of the same effect are the same kernel.
+    fn eq(&self, other: &Self) -> bool {
+        self.keyword == other.keyword
+    }
+}
+
+impl std::fmt::Debug for CohesionKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "CohesionKernel({})", self.keyword)
+    }
+}
+
+/// Which kernel a batched law runs: its rolling model and, if any, its cohesion effect
+/// (the other stages are always hertz, restitution and mindlin). A simulation batches
+/// the laws of one kernel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BatchKernel {
+    /// The rolling model.
+    pub rolling: BatchRolling,
+    /// The cohesion effect.
+    pub cohesion: Option<CohesionKernel>,
+}
+
+impl From<BatchRolling> for BatchKernel {
+    fn from(rolling: BatchRolling) -> Self {
+        BatchKernel { rolling, cohesion: None }
+    }
+}
+
+impl BatchKernel {
+    /// History slots per contact (cohesion, tangential, rolling).
+    pub fn slots(&self) -> usize {
+        self.tangential_offset() + if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 }
+    }
+
+    /// Where the tangential spring starts in a contact's history.
+    fn tangential_offset(&self) -> usize {
+        self.cohesion.map_or(0, |c| c.slots)
+    }
 }
 
 /// The constants of one contact law, as a batch lane needs them.
@@ -84,6 +282,8 @@ pub struct BatchParams {
     pub tangential_prefactor: f64,
     /// Rolling friction coefficient.
     pub rolling_friction: f64,
+    /// The cohesion effect's constants ([`LaneCohesion::lane_params`]).
+    pub cohesion: [f64; COHESION_PARAMS],
 }
 
 /// What one lane of a batch reads for a particle pair (i, j).
@@ -143,11 +343,15 @@ pub struct ContactBatch {
     friction: Lanes,
     tangential_prefactor: Lanes,
     rolling_friction: Lanes,
-    /// Contact history before the step: tangential spring (0..3) and, for `epsd2`,
-    /// rolling spring (3..6).
-    pub state: [Lanes; 6],
+    cohesion: [Lanes; COHESION_PARAMS],
+    /// [`LaneCohesion::prepare`] of each lane.
+    aux: Lanes,
+    /// Contact history before the step, in the law's order: the cohesion effect's slots
+    /// (none without one), the tangential spring (3) and, for `epsd2`, the rolling
+    /// spring (3).
+    pub state: [Lanes; STATE_SLOTS],
     /// The history after the step (same slots; the input is left as it was).
-    pub state_out: [Lanes; 6],
+    pub state_out: [Lanes; STATE_SLOTS],
     /// Whether the lane is in contact (Hertz overlap > 0). Inactive lanes have their
     /// history zeroed and no force.
     pub active: [bool; LANES],
@@ -180,9 +384,13 @@ impl ContactBatch {
         self.friction[l] = q.friction;
         self.tangential_prefactor[l] = q.tangential_prefactor;
         self.rolling_friction[l] = q.rolling_friction;
+        for (c, &v) in q.cohesion.iter().enumerate() {
+            self.cohesion[c][l] = v;
+        }
     }
 
-    /// Loads lane `l` with a pair and its history (`state`: 3 slots, or 6 for `epsd2`).
+    /// Loads lane `l` with a pair and its history (`state`: the law's
+    /// [`BatchKernel::slots`]).
     #[inline(always)]
     pub fn set(&mut self, l: usize, p: &PairInput, state: &[f64]) {
         self.set_pair(l, p);
@@ -196,7 +404,7 @@ impl ContactBatch {
     #[inline(always)]
     pub(crate) fn set_array<const S: usize>(&mut self, l: usize, p: &PairInput, state: &[f64; S]) {
         self.set_pair(l, p);
-        for (c, &v) in state.iter().enumerate().take(6) {
+        for (c, &v) in state.iter().enumerate().take(STATE_SLOTS) {
             self.state[c][l] = v;
         }
     }
@@ -223,19 +431,21 @@ impl ContactBatch {
     /// ended (an inactive lane drops its history): the inactive branches of the effects
     /// themselves (`mindlin.rs`, `epsd2.rs`), on the lane's kinematics. Rare, so kept out
     /// of the kernel.
-    pub fn released_energy(&self, l: usize, rolling: BatchRolling, dt: f64) -> f64 {
+    pub fn released_energy(&self, l: usize, kernel: impl Into<BatchKernel>, dt: f64) -> f64 {
+        let kernel = kernel.into();
+        let t0 = kernel.tangential_offset();
+        use crate::contact::ContactEffect;
         use crate::contact::rolling::epsd2::Epsd2Rolling;
         use crate::contact::tangential::mindlin::MindlinTangential;
-        use crate::contact::{ContactEffect, ContactKinematics, ContactLoad};
         let v = |a: &Lanes3| Vec3::new(a[0][l], a[1][l], a[2][l]);
         let delta = v(&self.delta);
         let (dv, w_i, w_j) = (v(&self.dv), v(&self.w_i), v(&self.w_j));
         // Only the geometry and the half-step velocities matter to a contact that ended.
         let kin = ContactKinematics::between(delta, delta.norm(), self.r_i[l], self.r_j[l], 1.0, 1.0, &dv, &Vec3::zeros(), &w_i, &w_j, dt);
-        let mut state: [f64; 6] = std::array::from_fn(|c| self.state[c][l]);
+        let mut state: [f64; 6] = std::array::from_fn(|c| self.state[(t0 + c).min(STATE_SLOTS - 1)][l]);
         let mut load = ContactLoad::default();
         MindlinTangential { g_eff: self.g_eff[l], friction: 0.0, prefactor: 0.0 }.apply(&kin, &mut state[..3], &mut load);
-        if rolling == BatchRolling::Epsd2 {
+        if kernel.rolling == BatchRolling::Epsd2 {
             Epsd2Rolling { rolling_friction: 0.0 }.apply(&kin, &mut state[3..], &mut load);
         }
         load.friction_loss
@@ -261,32 +471,42 @@ impl ContactBatch {
         }
     }
 
-    /// Evaluates every lane with time step `dt`, on the widest SIMD the CPU has.
+    /// Evaluates every lane with time step `dt`, on the widest SIMD the CPU has, with the
+    /// kernel of the lanes' law (a [`BatchRolling`] for the core law).
     #[inline]
-    pub fn evaluate(&mut self, rolling: BatchRolling, dt: f64) {
-        self.evaluate_springs(rolling, dt, dt);
+    pub fn evaluate(&mut self, kernel: impl Into<BatchKernel>, dt: f64) {
+        self.evaluate_springs(kernel, dt, dt);
     }
 
     /// As [`evaluate`](Self::evaluate), with the springs advancing over `spring_dt`
     /// instead of `dt` ([`ContactKinematics::spring_dt`](crate::contact::ContactKinematics::spring_dt)).
     #[inline]
-    pub fn evaluate_springs(&mut self, rolling: BatchRolling, dt: f64, spring_dt: f64) {
-        #[cfg(target_arch = "x86_64")]
-        match simd::level() {
-            // SAFETY: the CPU supports the instruction set (checked at run time).
-            simd::Level::Avx512 => return unsafe { simd::evaluate_avx512(self, rolling, dt, spring_dt) },
-            simd::Level::Avx2 => return unsafe { simd::evaluate_avx2(self, rolling, dt, spring_dt) },
-            simd::Level::Portable => {}
+    pub fn evaluate_springs(&mut self, kernel: impl Into<BatchKernel>, dt: f64, spring_dt: f64) {
+        let kernel = kernel.into();
+        match kernel.cohesion {
+            Some(c) => (c.run[kernel.rolling as usize])(self, dt, spring_dt),
+            None => match kernel.rolling {
+                BatchRolling::None => dispatch::<NoCohesion, 0>(self, dt, spring_dt),
+                BatchRolling::ConstantTorque => dispatch::<NoCohesion, 1>(self, dt, spring_dt),
+                BatchRolling::Epsd2 => dispatch::<NoCohesion, 2>(self, dt, spring_dt),
+            },
         }
-        self.evaluate_portable(rolling, dt, spring_dt);
     }
 
+    /// [`LaneCohesion::prepare`] of every lane, one at a time (rarely more than a test).
     #[inline(always)]
-    fn evaluate_portable(&mut self, rolling: BatchRolling, dt: f64, spring_dt: f64) {
-        match rolling {
-            BatchRolling::None => self.run::<0>(dt, spring_dt),
-            BatchRolling::ConstantTorque => self.run::<1>(dt, spring_dt),
-            BatchRolling::Epsd2 => self.run::<2>(dt, spring_dt),
+    fn prepare<C: LaneCohesion>(&mut self) {
+        if !C::PREPARES {
+            return;
+        }
+        for l in 0..LANES {
+            let p: [f64; COHESION_PARAMS] = std::array::from_fn(|c| self.cohesion[c][l]);
+            let s: [f64; COHESION_SLOTS] = std::array::from_fn(|c| self.state[c][l]);
+            let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
+            let rs = self.r_i[l] + self.r_j[l];
+            // Overlap >= 0 (rs - sqrt(d2) >= 0) implies this, whatever the rounding.
+            let may_touch = dx * dx + dy * dy + dz * dz <= rs * rs * (1.0 + 1e-12);
+            self.aux[l] = C::prepare(&p, self.r_eff[l], &s, may_touch);
         }
     }
 
@@ -298,9 +518,9 @@ impl ContactBatch {
     /// is the batch evaluated again, in full (the input history is never overwritten).
     /// Lanes that do not slide get the same bits either way.
     #[inline(always)]
-    fn run<const ROLL: u8>(&mut self, dt: f64, spring_dt: f64) {
-        if self.lanes::<ROLL, false>(dt, spring_dt) {
-            self.lanes::<ROLL, true>(dt, spring_dt);
+    fn run<C: LaneCohesion, const ROLL: u8>(&mut self, dt: f64, spring_dt: f64) {
+        if self.lanes::<C, ROLL, false>(dt, spring_dt) {
+            self.lanes::<C, ROLL, true>(dt, spring_dt);
         }
     }
 
@@ -308,8 +528,10 @@ impl ContactBatch {
     /// it, sliding lanes get wrong results). Returns whether any lane slides. Comments
     /// name the effect file each block mirrors.
     #[inline(always)]
-    fn lanes<const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+    fn lanes<C: LaneCohesion, const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
         let mut any_sliding = false;
+        // Where the tangential spring starts in the history.
+        let t0 = C::SLOTS;
         for l in 0..LANES {
             // kinematics.rs: ContactKinematics::between + with_prediction.
             let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
@@ -335,8 +557,11 @@ impl ContactBatch {
             let (r_eff, m_eff) = (self.r_eff[l], self.m_eff[l]);
 
             // normal/hertz.rs
-            let active = overlap > 0.0;
-            let root = (r_eff * overlap).sqrt();
+            let touching = overlap > 0.0;
+            // With a cohesion effect that holds contacts apart, the lanes that do not touch
+            // need Hertz's and the damping's values exactly (zero); otherwise they are
+            // inactive and their results ignored.
+            let root = if C::HOLDS_APART { (r_eff * overlap.max(0.0)).sqrt() } else { (r_eff * overlap).sqrt() };
             let e_eff = self.e_eff[l];
             let normal_elastic = 4.0 / 3.0 * e_eff * root * overlap;
             let normal_stiffness = 2.0 * e_eff * root;
@@ -345,14 +570,28 @@ impl ContactBatch {
             let c = self.damping_prefactor[l] * (normal_stiffness * m_eff).sqrt();
             let fd = -c * v_n_pred;
             let normal_damping = if self.limit_force[l] && normal_elastic + fd < 0.0 { -normal_elastic } else { fd };
-            let mut damping_loss = 0.0 - normal_damping * v_n_pred * dt;
-            let normal_force = normal_elastic + normal_damping + 0.0;
-            let friction_load = normal_force.abs();
+            let damping_loss = 0.0 - normal_damping * v_n_pred * dt;
+            let apart = C::HOLDS_APART && !touching;
+            let (normal_elastic, normal_damping, mut damping_loss) =
+                if apart { (0.0, 0.0, 0.0) } else { (normal_elastic, normal_damping, damping_loss) };
+
+            // The cohesion effect's own lane arithmetic (`LaneCohesion::lane`).
+            let mut load = NormalLane { active: touching, normal_elastic, normal_damping, ..NormalLane::default() };
+            let mut cstate = [0.0; COHESION_SLOTS];
+            for (c, s) in cstate.iter_mut().enumerate().take(C::SLOTS) {
+                *s = self.state[c][l];
+            }
+            let p: [f64; COHESION_PARAMS] = std::array::from_fn(|c| self.cohesion[c][l]);
+            let geometry = LaneGeometry { overlap, r_eff, lever_i, lever_j };
+            C::lane(&p, &geometry, self.aux[l], &mut cstate, &mut load);
+            let NormalLane { active, normal_elastic, .. } = load;
+            let normal_force = load.normal_elastic + load.normal_damping + load.normal_cohesion;
+            let friction_load = if load.has_friction_load { load.friction_load } else { normal_force.abs() };
 
             // tangential/mindlin.rs
-            let (sx, sy, sz) = in_tangent_plane(self.state[0][l], self.state[1][l], self.state[2][l], nx, ny, nz);
+            let (sx, sy, sz) = in_tangent_plane(self.state[t0][l], self.state[t0 + 1][l], self.state[t0 + 2][l], nx, ny, nz);
             let old = {
-                let (ox, oy, oz) = (self.state[0][l], self.state[1][l], self.state[2][l]);
+                let (ox, oy, oz) = (self.state[t0][l], self.state[t0 + 1][l], self.state[t0 + 2][l]);
                 ox * ox + oy * oy + oz * oz
             };
             let g8 = 8.0 * self.g_eff[l];
@@ -407,7 +646,7 @@ impl ContactBatch {
                         friction_loss += m * wn * dt;
                     }
                 } else {
-                    let (ox3, oy3, oz3) = (self.state[3][l], self.state[4][l], self.state[5][l]);
+                    let (ox3, oy3, oz3) = (self.state[t0 + 3][l], self.state[t0 + 4][l], self.state[t0 + 5][l]);
                     let old = ox3 * ox3 + oy3 * oy3 + oz3 * oz3;
                     let (mx, my, mz) = in_tangent_plane(ox3, oy3, oz3, nx, ny, nz);
                     let kr = stiffness * r_eff * r_eff;
@@ -418,6 +657,11 @@ impl ContactBatch {
                     let spring_before = 0.5 * old * inv_kr;
                     if old > 0.0 {
                         friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
+                    }
+                    // Held apart by cohesion: the spring loses its stiffness and what it
+                    // held (`epsd2.rs`).
+                    if C::HOLDS_APART && old > 0.0 && kr == 0.0 && stiffness_before > 0.0 {
+                        friction_loss += 0.5 * old / (stiffness_before * r_eff * r_eff);
                     }
                     let krdt = kr * spring_dt;
                     let (mx, my, mz) = (mx - wx * krdt, my - wy * krdt, mz - wz * krdt);
@@ -444,13 +688,16 @@ impl ContactBatch {
             let keep = |x: f64| if active { x } else { 0.0 };
             self.active[l] = active;
             self.sliding[l] = sliding;
-            self.state_out[0][l] = keep(sx);
-            self.state_out[1][l] = keep(sy);
-            self.state_out[2][l] = keep(sz);
+            for (c, &s) in cstate.iter().enumerate().take(C::SLOTS) {
+                self.state_out[c][l] = keep(s);
+            }
+            self.state_out[t0][l] = keep(sx);
+            self.state_out[t0 + 1][l] = keep(sy);
+            self.state_out[t0 + 2][l] = keep(sz);
             if ROLL == 2 {
-                self.state_out[3][l] = keep(state_r.0);
-                self.state_out[4][l] = keep(state_r.1);
-                self.state_out[5][l] = keep(state_r.2);
+                self.state_out[t0 + 3][l] = keep(state_r.0);
+                self.state_out[t0 + 4][l] = keep(state_r.1);
+                self.state_out[t0 + 5][l] = keep(state_r.2);
             }
             self.tangential[0][l] = fx;
             self.tangential[1][l] = fy;
@@ -470,6 +717,20 @@ impl ContactBatch {
         }
         any_sliding
     }
+}
+
+/// The kernel with cohesion `C` and rolling model `ROLL` (0 none, 1 constant torque,
+/// 2 EPSD2) on the widest SIMD the CPU has.
+fn dispatch<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+    b.prepare::<C>();
+    #[cfg(target_arch = "x86_64")]
+    match simd::level() {
+        // SAFETY: the CPU supports the instruction set (checked at run time).
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<C, ROLL>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<C, ROLL>(b, dt, spring_dt) },
+        simd::Level::Portable => {}
+    }
+    b.run::<C, ROLL>(dt, spring_dt);
 }
 
 /// A history vector turned into the current tangent plane with its length kept (the
@@ -500,7 +761,7 @@ pub(crate) fn simd_level() -> SimdLevel {
 
 #[cfg(target_arch = "x86_64")]
 mod simd {
-    use super::{BatchRolling, ContactBatch};
+    use super::{ContactBatch, LaneCohesion};
     use std::sync::atomic::{AtomicU8, Ordering};
 
     /// The widest instruction set the kernel is compiled for that the CPU has.
@@ -539,12 +800,12 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2(b: &mut ContactBatch, rolling: BatchRolling, dt: f64, spring_dt: f64) {
-        b.evaluate_portable(rolling, dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx2<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<C, ROLL>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512(b: &mut ContactBatch, rolling: BatchRolling, dt: f64, spring_dt: f64) {
-        b.evaluate_portable(rolling, dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx512<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<C, ROLL>(dt, spring_dt);
     }
 }

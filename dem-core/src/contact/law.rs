@@ -1,4 +1,4 @@
-use super::batch::{BatchParams, BatchRolling};
+use super::batch::{BatchKernel, BatchParams, BatchRolling};
 use super::damping::restitution::RestitutionDamping;
 use super::normal::hertz::HertzNormal;
 use super::rolling::constant_torque::ConstantTorqueRolling;
@@ -91,12 +91,36 @@ struct Slot {
     len: usize,
 }
 
+impl FastLaw {
+    /// The batch constants of the core stages, and the kernel of their rolling model.
+    fn batch_params(&self) -> (BatchParams, BatchKernel) {
+        let (rolling, rolling_friction) = match &self.rolling {
+            FastRolling::None => (BatchRolling::None, 0.0),
+            FastRolling::ConstantTorque(r) => (BatchRolling::ConstantTorque, r.rolling_friction),
+            FastRolling::Epsd2(r) => (BatchRolling::Epsd2, r.rolling_friction),
+        };
+        let params = BatchParams {
+            e_eff: self.hertz.e_eff,
+            damping_prefactor: self.damping.prefactor,
+            limit_force: self.damping.limit_force,
+            g_eff: self.tangential.g_eff,
+            friction: self.tangential.friction,
+            tangential_prefactor: self.tangential.prefactor,
+            rolling_friction,
+            cohesion: Default::default(),
+        };
+        (params, rolling.into())
+    }
+}
+
 /// A contact law built for one pair of materials: its effects in stage order and the
 /// layout of their per-contact history in one flat buffer.
 #[derive(Debug)]
 pub struct ContactLaw {
     slots: Vec<Slot>,
     fast: Option<FastLaw>,
+    /// The constants and kernel of the batched path, when the law has one.
+    batch: Option<(BatchParams, BatchKernel)>,
     state_len: usize,
     has_reach: bool,
 }
@@ -150,8 +174,30 @@ impl ContactLaw {
             offset += len;
         }
         let has_reach = slots.iter().any(|s| s.effect.reach(1.0) > 0.0);
-        let fast = Self::fast_path(spec, pair)?;
-        Ok(ContactLaw { slots, fast, state_len: offset, has_reach })
+        let fast = Self::fast_path(&Self::without_cohesion(spec), pair)?;
+        let batch = match (&fast, &spec.cohesion) {
+            (Some(f), None) => Some(f.batch_params()),
+            // The core law plus a cohesion effect with a lane-wise form.
+            (Some(f), Some(c)) => match registry.get(&c.model).and_then(|info| info.lanes()) {
+                Some(lanes) => {
+                    let (params, kernel) = lanes(&c.params, pair, &format!("{field}.cohesion"))?;
+                    let (mut p, mut k) = f.batch_params();
+                    p.cohesion = params;
+                    k.cohesion = Some(kernel);
+                    Some((p, k))
+                }
+                None => None,
+            },
+            (None, _) => None,
+        };
+        // Only the core law runs on the per-pair static path.
+        let fast = if spec.cohesion.is_none() { fast } else { None };
+        Ok(ContactLaw { slots, fast, batch, state_len: offset, has_reach })
+    }
+
+    /// `spec` without its cohesion stage.
+    fn without_cohesion(spec: &LawSpec) -> LawSpec {
+        LawSpec { cohesion: None, ..spec.clone() }
     }
 
     /// The fast path applies only when the spec names exactly the core effects.
@@ -183,28 +229,17 @@ impl ContactLaw {
         }))
     }
 
-    /// The law's constants for a [`ContactBatch`](super::batch::ContactBatch), when it
-    /// is the core law (the fast path); `None` for any other law.
-    pub fn batch_params(&self) -> Option<(BatchParams, BatchRolling)> {
-        let f = self.fast.as_ref()?;
-        let (rolling, rolling_friction) = match &f.rolling {
-            FastRolling::None => (BatchRolling::None, 0.0),
-            FastRolling::ConstantTorque(r) => (BatchRolling::ConstantTorque, r.rolling_friction),
-            FastRolling::Epsd2(r) => (BatchRolling::Epsd2, r.rolling_friction),
-        };
-        let params = BatchParams {
-            e_eff: f.hertz.e_eff,
-            damping_prefactor: f.damping.prefactor,
-            limit_force: f.damping.limit_force,
-            g_eff: f.tangential.g_eff,
-            friction: f.tangential.friction,
-            tangential_prefactor: f.tangential.prefactor,
-            rolling_friction,
-        };
-        Some((params, rolling))
+    /// The law's constants for a [`ContactBatch`](super::batch::ContactBatch) and the
+    /// kernel to run them with, when it is the core law, with or without a cohesion
+    /// effect that has a lane-wise form
+    /// ([`EffectRegistry::add_batched`](super::EffectRegistry::add_batched)); `None` for
+    /// any other law.
+    pub fn batch_params(&self) -> Option<(BatchParams, BatchKernel)> {
+        self.batch
     }
 
-    /// Turns the static fast path off (used to check that both paths agree).
+    /// Turns the static fast path off (used to check that both paths agree; the batched
+    /// path is left as it is).
     pub fn without_fast_path(mut self) -> Self {
         self.fast = None;
         self

@@ -20,7 +20,7 @@ pub use effect::{ContactEffect, EffectFactory, ParamInfo, Stage};
 pub use kinematics::ContactKinematics;
 pub use law::{ContactLaw, LawSpec};
 pub use load::ContactLoad;
-pub use registry::{EffectInfo, EffectRegistry, EffectSpec};
+pub use registry::{EffectInfo, EffectRegistry, EffectSpec, LanesFn};
 
 /// Registers the effects of this crate: `hertz`, `restitution`, `mindlin`,
 /// `constant_torque`, `epsd2`.

@@ -1,3 +1,4 @@
+use super::batch::{COHESION_PARAMS, CohesionKernel, LaneCohesion};
 use super::{ContactEffect, EffectFactory, ParamInfo, Stage};
 use crate::error::ConfigError;
 use crate::material::PairProperties;
@@ -5,6 +6,9 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
 
 type BuildFn = fn(&toml::Table, &PairProperties, &str) -> Result<Box<dyn ContactEffect>, ConfigError>;
+
+/// How a cohesion effect with a lane-wise form gives its batch constants and kernel.
+pub type LanesFn = fn(&toml::Table, &PairProperties, &str) -> Result<([f64; COHESION_PARAMS], CohesionKernel), ConfigError>;
 
 /// What the registry knows of one effect: keyword, stage, parameters with units and
 /// bounds (the diagnosis loop's candidates), and how to build it.
@@ -21,6 +25,7 @@ pub struct EffectInfo {
     /// One-line description.
     pub doc: &'static str,
     build: BuildFn,
+    lanes: Option<LanesFn>,
 }
 
 impl EffectInfo {
@@ -28,9 +33,32 @@ impl EffectInfo {
     pub fn build(&self, params: &toml::Table, pair: &PairProperties, field: &str) -> Result<Box<dyn ContactEffect>, ConfigError> {
         (self.build)(params, pair, field)
     }
+
+    /// The batched form of a cohesion effect registered with
+    /// [`EffectRegistry::add_batched`].
+    pub fn lanes(&self) -> Option<LanesFn> {
+        self.lanes
+    }
+}
+
+fn lanes_of<E: EffectFactory + LaneCohesion>(
+    params: &toml::Table,
+    pair: &PairProperties,
+    field: &str,
+) -> Result<([f64; COHESION_PARAMS], CohesionKernel), ConfigError> {
+    let p: E::Params = toml::Value::Table(params.clone())
+        .try_into()
+        .map_err(|e| ConfigError::Parse(format!("`{field}` (model = \"{}\"): {e}", E::KEYWORD)))?;
+    Ok((E::build(p, pair)?.lane_params(), CohesionKernel::of::<E>()))
 }
 
 fn build_boxed<E: EffectFactory>(params: &toml::Table, pair: &PairProperties, field: &str) -> Result<Box<dyn ContactEffect>, ConfigError> {
+    // The bounds `straw effects` prints hold wherever a value comes from.
+    for p in E::PARAMS {
+        if let Some(v) = params.get(p.name).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64))) {
+            crate::error::in_range(&format!("{field}.{}", p.name), v, p.min, p.max)?;
+        }
+    }
     let p: E::Params = toml::Value::Table(params.clone())
         .try_into()
         .map_err(|e| ConfigError::Parse(format!("`{field}` (model = \"{}\"): {e}", E::KEYWORD)))?;
@@ -75,8 +103,20 @@ impl EffectRegistry {
                 requires: E::REQUIRES,
                 doc: E::DOC,
                 build: build_boxed::<E>,
+                lanes: None,
             },
         );
+    }
+
+    /// Registers cohesion effect `E` with its lane-wise form: laws made of the core
+    /// effects and `E` then run on the batched SIMD kernel, with `E`'s own lane
+    /// arithmetic ([`LaneCohesion`]).
+    pub fn add_batched<E: EffectFactory + LaneCohesion>(&mut self) {
+        assert_eq!(E::STAGE, Stage::Cohesion, "only cohesion effects plug into the batch kernel");
+        self.add::<E>();
+        if let Some(info) = self.effects.get_mut(E::KEYWORD) {
+            info.lanes = Some(lanes_of::<E>);
+        }
     }
 
     /// The effect registered under `keyword`.

@@ -136,16 +136,17 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// Which laws run through the batched kernel: the core laws with the rolling model
-    /// of the first of them (laws with another rolling model run pair by pair), on CPUs
-    /// where the kernel is vectorised (`DEM_SIMD=portable` turns batching off).
-    pub(super) fn batch_plan(laws: &[ContactLaw]) -> (Vec<Option<BatchParams>>, BatchRolling) {
+    /// Which laws run through the batched kernel: the laws with the kernel (rolling
+    /// model and cohesion effect) of the first law that batches (laws with another run
+    /// pair by pair), on CPUs where the kernel is vectorised (`DEM_SIMD=portable` turns
+    /// batching off).
+    pub(super) fn batch_plan(laws: &[ContactLaw]) -> (Vec<Option<BatchParams>>, BatchKernel) {
         if !ContactBatch::accelerated() {
-            return (vec![None; laws.len()], BatchRolling::None);
+            return (vec![None; laws.len()], BatchRolling::None.into());
         }
-        let rolling = laws.iter().find_map(|l| l.batch_params()).map_or(BatchRolling::None, |(_, r)| r);
-        let batch = laws.iter().map(|l| l.batch_params().filter(|(_, r)| *r == rolling).map(|(p, _)| p)).collect();
-        (batch, rolling)
+        let kernel = laws.iter().find_map(|l| l.batch_params()).map_or(BatchRolling::None.into(), |(_, k)| k);
+        let batch = laws.iter().map(|l| l.batch_params().filter(|(_, k)| *k == kernel).map(|(p, _)| p)).collect();
+        (batch, kernel)
     }
 
     /// Runs every contact through its law's effect list, one pair at a time, instead of
