@@ -17,14 +17,32 @@
 //! part 4 E* a^3 / (3 R*) as their normal load. Energy lost per impact is the area of the
 //! necking branch, 0.93550 P_c |delta_c| (reference 3.3).
 //!
+//! Solved in the scale-free form of the JKR relation (after Johnson, Kendall and Roberts
+//! 1971, eq. for the approach): with a = (delta_u / c)^2 tau^2, c = sqrt(4 pi gamma / E*)
+//! and the overlap unit delta_u = c (c R*)^(1/3), overlap / delta_u = tau^4 - tau and
+//! F = 8 pi gamma R* (2/3 tau^6 - tau^3). The root tau is found from a bracketing start
+//! by two Halley steps, a fixed count with no exit on the data, so that the same
+//! arithmetic runs lane by lane in the batch kernel ([`LaneCohesion`]): 1e-14 relative
+//! over any overlap, except within 1e-6 of delta_c, where the root is a double one and
+//! rounding alone limits it to about 1e-12. The overlap unit, which needs a cube root,
+//! is computed when the contact forms and kept in its history.
+//!
 //! Not yet in the energy budget: the contact's surface and elastic energy (the budget
 //! counts the Hertz part only) and the energy lost when a contact is released, so a
 //! run with `jkr` shows an imbalance of that size in `EnergyBudget::total`.
 
+use dem_core::contact::batch::{COHESION_PARAMS, COHESION_SLOTS, LaneCohesion, LaneGeometry, NormalLane, apply_lane};
 use dem_core::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use dem_core::{ConfigError, PairProperties};
 use serde::Deserialize;
 use std::f64::consts::PI;
+
+/// tau at the force minimum of the scale-free curve, where d(tau^4 - tau)/d tau = 0:
+/// (1/4)^(1/3).
+const TAU_MIN: f64 = 0.629_960_524_947_436_6;
+/// The classical separation overlap over the overlap unit, TAU_MIN^4 - TAU_MIN =
+/// -(3/4) (1/4)^(1/3).
+const X_SEPARATION: f64 = -0.75 * TAU_MIN;
 
 /// JKR cohesion for one pair of materials.
 #[derive(Clone, Copy, Debug)]
@@ -52,15 +70,20 @@ impl JkrCohesion {
         3.0 * PI * self.gamma * r_eff
     }
 
-    /// Classical separation overlap delta_c (negative) [m].
-    pub fn separation_overlap(&self, r_eff: f64) -> f64 {
-        let w = 2.0 * self.gamma;
-        -0.75 * (PI * PI * w * w * r_eff / (self.e_eff * self.e_eff)).cbrt()
+    /// c = sqrt(4 pi gamma / E*) [m^(1/2)].
+    fn c(&self) -> f64 {
+        (4.0 * PI * self.gamma / self.e_eff).sqrt()
     }
 
-    /// Contact radius at separation: a^3 = pi gamma R*^2 / (4 E*) (a quarter of the unit).
-    fn a_separation(&self, r_eff: f64) -> f64 {
-        (PI * self.gamma * r_eff * r_eff / (4.0 * self.e_eff)).cbrt()
+    /// The overlap unit delta_u = c (c R*)^(1/3) [m]: the overlap is delta_u (tau^4 - tau).
+    pub fn overlap_unit(&self, r_eff: f64) -> f64 {
+        overlap_unit(self.c(), r_eff)
+    }
+
+    /// Classical separation overlap delta_c (negative) [m]:
+    /// -(3/4) (pi^2 w^2 R* / E*^2)^(1/3) with w = 2 gamma.
+    pub fn separation_overlap(&self, r_eff: f64) -> f64 {
+        X_SEPARATION * self.overlap_unit(r_eff)
     }
 
     /// Overlap at contact radius `a`.
@@ -73,29 +96,48 @@ impl JkrCohesion {
         (4.0 * self.e_eff * a * a * a / (3.0 * r_eff), -4.0 * (PI * self.gamma * self.e_eff).sqrt() * a.powf(1.5))
     }
 
-    /// Contact radius on the stable branch for `overlap` >= delta_c, by Newton's method
-    /// on overlap(a), which increases monotonically beyond the separation radius.
+    /// Contact radius on the stable branch for `overlap` >= delta_c [m], as the contact
+    /// law finds it: a = (delta_u tau / c)^2.
     pub fn contact_radius(&self, overlap: f64, r_eff: f64) -> f64 {
-        let a_min = self.a_separation(r_eff);
-        // Start above the root: overlap(a) <= a^2 / R*, so a >= sqrt(R* overlap); the
-        // larger of that and the zero-overlap radius bounds it from above after a step.
-        let a_touch = (4.0 * PI * self.gamma * r_eff * r_eff / self.e_eff).cbrt();
-        let mut a = if overlap > 0.0 { (r_eff * overlap).sqrt().max(a_touch) * 1.5 } else { a_touch };
-        for _ in 0..60 {
-            let f = self.overlap_at(a, r_eff) - overlap;
-            let df = 2.0 * a / r_eff - 0.5 * (4.0 * PI * self.gamma / (self.e_eff * a)).sqrt();
-            let next = (a - f / df).max(a_min);
-            if (next - a).abs() <= 1e-15 * a {
-                return next;
-            }
-            a = next;
-        }
-        a
+        let unit = self.overlap_unit(r_eff);
+        let s = unit / self.c() * tau(overlap / unit);
+        s * s
     }
 }
 
+/// delta_u = c (c R*)^(1/3) [m].
+#[inline(never)]
+fn overlap_unit(c: f64, r_eff: f64) -> f64 {
+    c * (c * r_eff).cbrt()
+}
+
+/// The root tau >= TAU_MIN of tau^4 - tau = x for x >= X_SEPARATION, without branches
+/// on the data.
+///
+/// The start bounds the root from above: about the minimum, tau^4 - tau is
+/// X_SEPARATION + 6 TAU_MIN^2 h^2 + (terms >= 0) with h = tau - TAU_MIN, so
+/// q = TAU_MIN + sqrt((x - X_SEPARATION) / (6 TAU_MIN^2)) >= root, and then
+/// (x + q)^(1/4) lies between the root and q. Two Halley steps follow (cubic
+/// convergence): 1e-14 relative from the start's worst 2e-5.
+#[inline(always)]
+fn tau(x: f64) -> f64 {
+    const K: f64 = 1.0 / (6.0 * TAU_MIN * TAU_MIN);
+    let q = TAU_MIN + ((x - X_SEPARATION).max(0.0) * K).sqrt();
+    let mut t = (x + q).max(0.0).sqrt().sqrt();
+    for _ in 0..2 {
+        let t3 = t * t * t;
+        let g = t3 * t - t - x;
+        let d1 = 4.0 * t3 - 1.0;
+        let d2 = 12.0 * t * t;
+        let den = 2.0 * d1 * d1 - g * d2;
+        let step = if den > 0.0 { 2.0 * g * d1 / den } else { 0.0 };
+        t = (t - step).max(TAU_MIN);
+    }
+    t
+}
+
 impl ContactEffect for JkrCohesion {
-    /// One slot: 1 while the contact is attached.
+    /// One slot: the overlap unit delta_u while the contact is attached, 0 otherwise.
     fn state_len(&self) -> usize {
         1
     }
@@ -105,29 +147,10 @@ impl ContactEffect for JkrCohesion {
     }
 
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
-        if self.gamma == 0.0 {
-            return; // plain Hertz-Mindlin, bit for bit
-        }
-        let attached = state[0] != 0.0 || k.overlap >= 0.0;
-        if !attached || k.overlap < self.separation_overlap(k.r_eff) {
-            state[0] = 0.0;
-            if k.overlap < 0.0 {
-                load.active = false;
-                load.normal_elastic = 0.0;
-                load.normal_damping = 0.0;
-            }
-            return;
-        }
-        state[0] = 1.0;
-        let a = self.contact_radius(k.overlap, k.r_eff);
-        let (repulsive, adhesive) = self.force_parts(a, k.r_eff);
-        load.active = true;
-        load.normal_elastic = repulsive;
-        load.normal_cohesion = adhesive;
-        load.friction_load_override = Some(repulsive);
+        apply_lane(self, k, state, load);
     }
 
-    /// The flag is symmetric in i and j.
+    /// The unit is symmetric in i and j.
     fn swap_state(&self, _state: &mut [f64]) {}
 }
 
@@ -149,5 +172,53 @@ impl EffectFactory for JkrCohesion {
             return Err(ConfigError::invalid("cohesion.surface_energy", p.surface_energy, "must be a finite surface energy >= 0 [J/m^2]"));
         }
         Ok(JkrCohesion::new(pair.e_eff, p.surface_energy))
+    }
+}
+
+impl LaneCohesion for JkrCohesion {
+    const SLOTS: usize = 1;
+    const HOLDS_APART: bool = true;
+    const PREPARES: bool = true;
+
+    /// gamma, c and the force unit 8 pi gamma.
+    fn lane_params(&self) -> [f64; COHESION_PARAMS] {
+        [self.gamma, self.c(), 8.0 * PI * self.gamma, 0.0]
+    }
+
+    /// The overlap unit of a contact that may form now (kept in the history after).
+    #[inline(always)]
+    fn prepare(p: &[f64; COHESION_PARAMS], r_eff: f64, state: &[f64; COHESION_SLOTS], may_touch: bool) -> f64 {
+        if state[0] == 0.0 && may_touch && p[0] != 0.0 { overlap_unit(p[1], r_eff) } else { 0.0 }
+    }
+
+    /// The contact forms only on touch (overlap >= 0) and holds until delta_c; while it
+    /// holds, its normal force is the JKR one, the damping the normal stage computed
+    /// stays, and friction and rolling resistance read the repulsive part. Released at
+    /// negative overlap, it carries nothing.
+    #[inline(always)]
+    fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, aux: f64, state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane) {
+        let [gamma, _, force_unit, _] = *p;
+        let held = state[0] != 0.0;
+        let unit = if held { state[0] } else { aux };
+        let attached = held || g.overlap >= 0.0;
+        let holds = attached && !(g.overlap < X_SEPARATION * unit);
+        let t = tau(g.overlap / unit);
+        let t3 = t * t * t;
+        let scale = force_unit * g.r_eff;
+        let repulsive = scale * (2.0 / 3.0 * (t3 * t3));
+        let adhesive = -(scale * t3);
+        let released = !holds && g.overlap < 0.0;
+        // gamma = 0: plain Hertz-Mindlin, bit for bit (nothing changes).
+        let on = gamma != 0.0;
+        let (hold, release) = (on && holds, on && released);
+        let kept = if on { 0.0 } else { state[0] };
+        state[0] = if hold { unit } else { kept };
+        load.active = (load.active || hold) && !release;
+        let elastic = if release { 0.0 } else { load.normal_elastic };
+        load.normal_elastic = if hold { repulsive } else { elastic };
+        load.normal_damping = if release { 0.0 } else { load.normal_damping };
+        load.normal_cohesion = if hold { adhesive } else { load.normal_cohesion };
+        load.friction_load = if hold { repulsive } else { load.friction_load };
+        load.has_friction_load = hold || load.has_friction_load;
     }
 }

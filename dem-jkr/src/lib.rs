@@ -31,8 +31,9 @@ pub mod sjkr;
 pub use jkr::JkrCohesion;
 pub use sjkr::SjkrCohesion;
 
-/// Registers `jkr` and `sjkr`.
+/// Registers `jkr` and `sjkr`, each with its lane-wise form: laws of the core effects
+/// with either of them run on dem-core's batched SIMD kernel.
 pub fn register(r: &mut dem_core::EffectRegistry) {
-    r.add::<JkrCohesion>();
-    r.add::<SjkrCohesion>();
+    r.add_batched::<JkrCohesion>();
+    r.add_batched::<SjkrCohesion>();
 }

@@ -1,6 +1,7 @@
 //! Simplified JKR cohesion (LIGGGHTS `cohesion sjkr`): F = -k A, with k a cohesion
 //! energy density [J/m^3] and A the area of the lens where the two spheres overlap.
 
+use dem_core::contact::batch::{COHESION_PARAMS, COHESION_SLOTS, LaneCohesion, LaneGeometry, NormalLane, apply_lane};
 use dem_core::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use dem_core::{ConfigError, PairProperties};
 use serde::Deserialize;
@@ -26,23 +27,44 @@ impl SjkrCohesion {
     /// distance d = r_i + r_j - overlap (reference 3.4); a wall (r_j infinite) gives
     /// pi (r_i^2 - d^2) with d the centre-to-wall distance.
     pub fn area(k: &ContactKinematics) -> f64 {
-        let r_i = k.lever_i + 0.5 * k.overlap;
-        if k.lever_j == 0.0 {
-            let d = r_i - k.overlap;
-            return PI * (r_i * r_i - d * d);
-        }
-        let r_j = k.lever_j + 0.5 * k.overlap;
-        let d = r_i + r_j - k.overlap;
-        -PI / 4.0 * (d - r_i - r_j) * (d + r_i - r_j) * (d - r_i + r_j) * (d + r_i + r_j) / (d * d)
+        lens_area(k.lever_i, k.lever_j, k.overlap)
     }
 }
 
+/// [`SjkrCohesion::area`] from the lever arms and the overlap, without branches.
+#[inline(always)]
+fn lens_area(lever_i: f64, lever_j: f64, overlap: f64) -> f64 {
+    let r_i = lever_i + 0.5 * overlap;
+    let wall = {
+        let d = r_i - overlap;
+        PI * (r_i * r_i - d * d)
+    };
+    let r_j = lever_j + 0.5 * overlap;
+    let d = r_i + r_j - overlap;
+    let pair = -PI / 4.0 * (d - r_i - r_j) * (d + r_i - r_j) * (d - r_i + r_j) * (d + r_i + r_j) / (d * d);
+    if lever_j == 0.0 { wall } else { pair }
+}
+
 impl ContactEffect for SjkrCohesion {
-    fn apply(&self, k: &ContactKinematics, _state: &mut [f64], load: &mut ContactLoad) {
-        if !load.active || k.overlap <= 0.0 {
-            return;
-        }
-        load.normal_cohesion -= self.energy_density * Self::area(k);
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        apply_lane(self, k, state, load);
+    }
+}
+
+impl LaneCohesion for SjkrCohesion {
+    const SLOTS: usize = 0;
+    const HOLDS_APART: bool = false;
+
+    /// The energy density k.
+    fn lane_params(&self) -> [f64; COHESION_PARAMS] {
+        [self.energy_density, 0.0, 0.0, 0.0]
+    }
+
+    /// -k A while the bodies overlap.
+    #[inline(always)]
+    fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, _aux: f64, _state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane) {
+        let cohesion = load.normal_cohesion - p[0] * lens_area(g.lever_i, g.lever_j, g.overlap);
+        load.normal_cohesion = if load.active && g.overlap > 0.0 { cohesion } else { load.normal_cohesion };
     }
 }
 
