@@ -6,7 +6,7 @@
 //! sections 1.2 to 1.4 (HM-1, HM-2) and 2.1 to 2.3 (rolling).
 
 use dem_core::contact::EffectSpec;
-use dem_core::contact::batch::{ContactBatch, LANES, PairInput};
+use dem_core::contact::batch::{ContactBatch, LANES, PairInput, STATE_SLOTS};
 use dem_core::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry, Interaction, LawSpec, PairProperties, Scene, Vec3};
 use proptest::prelude::*;
 use tests::*;
@@ -526,4 +526,194 @@ proptest! {
     ) {
         check_variant(variant, restitution, mu, mu_r, &inputs)?;
     }
+}
+
+/// The soft material of the JKR reference example (physics reference 3.1): E = 1e7 Pa,
+/// nu = 0.3, rho = 2500 kg/m^3, where the JKR reach is a visible fraction of the radius.
+fn soft_pair(restitution: f64, static_friction: f64, rolling_friction: f64) -> PairProperties {
+    let m = dem_core::Material::from_youngs("soft", 1e7, 0.3, 2500.0);
+    PairProperties::new(&m, &m, &Interaction::new("soft", "soft", restitution, static_friction, rolling_friction), false)
+}
+
+/// One lane of a cohesion batch before the law is known: radii, overlap in units of the
+/// JKR overlap unit, direction, whether the contact is attached, velocities, spins, and
+/// tangential and rolling histories.
+type CohesionLane = (f64, f64, f64, Vec3, bool, [Vec3; 6], Vec3, Vec3);
+
+fn cohesion_lane() -> impl Strategy<Value = CohesionLane> {
+    (
+        (1e-4f64..2e-3, 1e-4f64..2e-3, 0usize..4, -0.7f64..6.0, vec3_in(1.0), any::<bool>()),
+        (vec3_in(0.5), vec3_in(50.0), vec3_in(50.0), vec3_in(0.5), vec3_in(50.0), vec3_in(50.0)),
+        (0usize..3, vec3_in(1e-5), vec3_in(1e-6)),
+    )
+        .prop_map(|((r_i, r_j, kind, u, dir, attached), (dv, w_i, w_j, dvp, wip, wjp), (h, s, m))| {
+            // Overlaps in units of delta_u: the necking branch (-0.4725..0), just beyond
+            // the separation (detaching), touching, and loaded; a few far into Hertz.
+            let u = match kind {
+                0 => -0.472_470_393_710_577 * (1.0 + (u - 2.65) * 1e-3), // about delta_c
+                1 => u * 1e-9,                                           // about touching
+                2 => u * 50.0,
+                _ => u,
+            };
+            let scale = [0.0, 1e-3, 1.0][h];
+            let dir = if dir.norm() > 1e-3 { dir.normalize() } else { Vec3::z() };
+            (r_i, r_j, u, dir, attached, [dv, w_i, w_j, dvp, wip, wjp], s * scale, m * scale)
+        })
+}
+
+/// Every lane of a batch of a law with a cohesion effect (`jkr` or `sjkr`) equals the
+/// per-pair pipeline bit for bit: forces, torques, histories (with the attached flag),
+/// losses and the energy released by contacts that end.
+fn check_cohesion(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
+    let soft = dem_core::Material::from_youngs("soft", 1e7, 0.3, 2500.0);
+    let jkr = dem_jkr::JkrCohesion::new(soft_pair(0.5, 0.5, 0.1).e_eff, gamma);
+    let density = 2500.0;
+    let mass = |r: f64| density * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let _ = soft;
+    let n = law.state_len();
+    let cohesion_slots = n % 3; // jkr keeps one slot, sjkr none
+    let inputs: Vec<(PairInput, [f64; STATE_SLOTS])> = lanes
+        .iter()
+        .map(|&(r_i, r_j, u, dir, attached, [dv, w_i, w_j, dvp, wip, wjp], s, m)| {
+            let r_eff = r_i * r_j / (r_i + r_j);
+            let unit = jkr.overlap_unit(r_eff);
+            let delta = dir * (r_i + r_j - u * unit);
+            let (m_i, m_j) = (mass(r_i), mass(r_j));
+            let input = PairInput {
+                delta,
+                r_i,
+                r_j,
+                r_eff,
+                m_eff: 1.0 / (1.0 / m_i + 1.0 / m_j),
+                inv_inertia_sum: 1.0 / (0.4 * m_i * r_i * r_i) + 1.0 / (0.4 * m_j * r_j * r_j),
+                dv,
+                w_i,
+                w_j,
+                dv_pred: dvp,
+                w_i_pred: wip,
+                w_j_pred: wjp,
+            };
+            let mut state = [0.0; STATE_SLOTS];
+            if cohesion_slots == 1 && attached {
+                state[0] = unit;
+            }
+            let t = cohesion_slots;
+            state[t..t + 3].copy_from_slice(s.as_slice());
+            if n > t + 3 {
+                state[t + 3..t + 6].copy_from_slice(m.as_slice());
+            }
+            (input, state)
+        })
+        .collect();
+    check_batch_states(law, &inputs, dt, spring_dt)
+}
+
+/// [`check_batch_against_pipeline`] for histories of any layout.
+fn check_batch_states(law: &ContactLaw, inputs: &[(PairInput, [f64; STATE_SLOTS])], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
+    let (params, kernel) = law.batch_params().expect("the law batches");
+    let mut batch = ContactBatch::default();
+    for (l, (input, state)) in inputs.iter().enumerate() {
+        batch.set_params(l, &params);
+        batch.set(l, input, &state[..law.state_len()]);
+    }
+    batch.evaluate_springs(kernel, dt, spring_dt);
+    for (l, (p, state)) in inputs.iter().enumerate() {
+        let d = p.delta;
+        let mut kin = ContactKinematics::between(
+            d,
+            d.norm(),
+            p.r_i,
+            p.r_j,
+            p.m_eff,
+            1.0 / p.inv_inertia_sum,
+            &p.dv,
+            &Vec3::zeros(),
+            &p.w_i,
+            &p.w_j,
+            dt,
+        )
+        .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+        kin.spring_dt = spring_dt;
+        let mut st = state[..law.state_len()].to_vec();
+        let load = law.evaluate(&kin, &mut st);
+        prop_assert_eq!(batch.active[l], load.active, "lane {}: active (overlap {:e})", l, kin.overlap);
+        for (c, s) in st.iter().enumerate() {
+            prop_assert_eq!(batch.state_out[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
+        }
+        if !load.active {
+            let released = load.damping_loss + load.friction_loss;
+            prop_assert_eq!(batch.released_energy(l, kernel, dt).to_bits(), released.to_bits(), "lane {}: released energy", l);
+            continue;
+        }
+        prop_assert_eq!(batch.sliding[l], load.sliding, "lane {}: sliding", l);
+        let f = kin.normal * load.normal_force() + load.tangential;
+        let nxt = kin.normal.cross(&load.tangential);
+        let (ti, tj) = (load.rolling_torque - nxt * kin.lever_i, -load.rolling_torque - nxt * kin.lever_j);
+        let lane = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        let bits = |v: Vec3| v.map(f64::to_bits);
+        prop_assert_eq!(bits(lane(&batch.force)), bits(f), "lane {}: force (overlap {:e})", l, kin.overlap);
+        prop_assert_eq!(bits(lane(&batch.torque_i)), bits(ti), "lane {}: torque on i", l);
+        prop_assert_eq!(bits(lane(&batch.torque_j)), bits(tj), "lane {}: torque on j", l);
+        prop_assert_eq!(batch.damping_loss[l].to_bits(), load.damping_loss.to_bits(), "lane {}: damping loss", l);
+        prop_assert_eq!(batch.friction_loss[l].to_bits(), load.friction_loss.to_bits(), "lane {}: friction loss", l);
+    }
+    Ok(())
+}
+
+/// A core law variant (rolling none, constant torque, EPSD2; `limit_force` or not) with
+/// `jkr` of surface energy `gamma` or `sjkr` of energy density `k`.
+fn cohesion_law(variant: usize, jkr: bool, gamma: f64, k: f64, pair: &PairProperties) -> ContactLaw {
+    let mut spec = match variant / 2 {
+        0 => LawSpec::default(),
+        1 => LawSpec::with_rolling("constant_torque"),
+        _ => LawSpec::with_rolling("epsd2"),
+    };
+    spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
+    spec.cohesion = Some(if jkr {
+        EffectSpec::new("jkr").with("surface_energy", gamma)
+    } else {
+        EffectSpec::new("sjkr").with("cohesion_energy_density", k)
+    });
+    let mut registry = EffectRegistry::with_core();
+    dem_jkr::register(&mut registry);
+    ContactLaw::build(&spec, pair, &registry, "test").expect("law builds")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    /// JKR and SJKR laws on the batch kernel against the per-pair pipeline, for every
+    /// core law variant: contacts on the necking branch (attached at negative overlap),
+    /// detaching just beyond delta_c, approaching across the gap (not attached),
+    /// touching and loaded; sliding and sticking; springs advancing or held.
+    #[test]
+    fn batch_kernel_with_cohesion_equals_pipeline(
+        variant in 0usize..6,
+        jkr in any::<bool>(),
+        gamma in prop_oneof![Just(0.0), 1e-3f64..1.0],
+        k in 1e3f64..1e6,
+        restitution in 0.05f64..1.0,
+        mu in prop_oneof![0.0f64..1.2, 1e3f64..1e4],
+        mu_r in 0.0f64..0.3,
+        lanes in proptest::collection::vec(cohesion_lane(), LANES),
+    ) {
+        let pair = soft_pair(restitution, mu, mu_r);
+        let law = cohesion_law(variant, jkr, gamma, k, &pair);
+        prop_assert!(!law.is_fast(), "a cohesion law runs the effect list pair by pair");
+        let scale_gamma = if gamma > 0.0 { gamma } else { 0.1 };
+        check_cohesion(&law, scale_gamma, &lanes, 1e-7, 1e-7)?;
+        check_cohesion(&law, scale_gamma, &lanes, 1e-7, 0.0)?;
+    }
+}
+
+#[test]
+fn cohesion_laws_batch_with_their_own_kernel() {
+    let pair = soft_pair(0.5, 0.5, 0.1);
+    let (_, jkr) = cohesion_law(4, true, 0.5, 0.0, &pair).batch_params().expect("jkr batches");
+    let (_, sjkr) = cohesion_law(4, false, 0.0, 1e5, &pair).batch_params().expect("sjkr batches");
+    let (_, core) = law(&LawSpec::with_rolling("epsd2"), &pair).batch_params().unwrap();
+    assert_eq!(jkr.cohesion.map(|c| c.keyword()), Some("jkr"));
+    assert_eq!(sjkr.cohesion.map(|c| c.keyword()), Some("sjkr"));
+    assert!(jkr != sjkr && jkr != core && core.cohesion.is_none());
+    assert_eq!((jkr.slots(), sjkr.slots(), core.slots()), (7, 6, 6), "the law's history layout");
 }
