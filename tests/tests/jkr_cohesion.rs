@@ -300,3 +300,47 @@ proptest::proptest! {
         }
     }
 }
+
+/// A clump of 64 spheres on a lattice of spacing 2R - 2e-7 m with +-3e-7 m of jitter
+/// (pairs overlapping, and apart within the JKR reach of 1.4e-6 m) and random velocities,
+/// with `jkr` (gamma 0.5) or, when `sjkr`, `sjkr` (k = 2e5 J/m^3) as the cohesion stage.
+fn clump_scene(seed: u64, sjkr: bool) -> Scene {
+    let mut rng = dem_core::rng::SplitMix64::new(seed);
+    let (mut positions, mut velocities) = (String::new(), String::new());
+    for k in 0..64 {
+        let c = [k % 4, (k / 4) % 4, k / 16].map(|c| c as f64 * (2.0 * R - 2e-7) + rng.range(-3e-7, 3e-7));
+        positions += &format!("[{}, {}, {}],", c[0], c[1], c[2]);
+        velocities += &format!("[{}, {}, {}],", rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), rng.range(-0.05, 0.05));
+    }
+    let mut scene = jkr_scene(&positions, &velocities, 0.5, 0.5, 0.05, 0.5);
+    if sjkr {
+        scene.contact.default.cohesion = Some(EffectSpec::new("sjkr").with("cohesion_energy_density", 2e5));
+    }
+    scene
+}
+
+#[test]
+fn batched_cohesion_equals_the_effect_pipeline_over_whole_runs() {
+    // Laws with jkr or sjkr run on the batch kernel (where the CPU vectorises it): whole
+    // runs with and without batching end bit-identical, positions, velocities and spins,
+    // and energy budgets, while contacts form, neck, detach and re-form.
+    for sjkr in [false, true] {
+        let scene = clump_scene(3, sjkr);
+        let mut a = Simulation::from_scene(&scene, &registry()).unwrap();
+        let mut b = Simulation::from_scene(&scene, &registry()).unwrap().without_batching();
+        assert!(a.law(0, 0).unwrap().batch_params().is_some(), "the cohesion law batches");
+        let contacts0 = a.contact_count();
+        a.run_steps(4000).unwrap();
+        b.run_steps(4000).unwrap();
+        let p = (a.particles(), b.particles());
+        for id in 0..64 {
+            let (i, j) = (a.index_of(id).unwrap(), b.index_of(id).unwrap());
+            let bits = |v: &Vec3| v.map(f64::to_bits);
+            assert_eq!(bits(&p.0.pos[i]), bits(&p.1.pos[j]), "sjkr {sjkr}: particle {id} position");
+            assert_eq!(bits(&p.0.vel[i]), bits(&p.1.vel[j]), "sjkr {sjkr}: particle {id} velocity");
+            assert_eq!(bits(&p.0.omega[i]), bits(&p.1.omega[j]), "sjkr {sjkr}: particle {id} spin");
+        }
+        assert_eq!(a.energy(), b.energy(), "sjkr {sjkr}: energy budgets differ");
+        assert!(contacts0 > 20 && a.contact_count() > 0, "the clump has contacts ({contacts0}, then {})", a.contact_count());
+    }
+}
