@@ -201,7 +201,7 @@ impl LaneCohesion for JkrCohesion {
         let held = state[0] != 0.0;
         let unit = if held { state[0] } else { aux };
         let attached = held || g.overlap >= 0.0;
-        let holds = attached && !(g.overlap < X_SEPARATION * unit);
+        let holds = attached && g.overlap >= X_SEPARATION * unit;
         let t = tau(g.overlap / unit);
         let t3 = t * t * t;
         let scale = force_unit * g.r_eff;
