@@ -857,7 +857,7 @@ impl ForceProvider for BondSet {
         vec![("bonds".into(), self.frame(particles))]
     }
 
-    fn checkpoint(&self) -> serde_json::Value {
+    fn checkpoint(&self) -> Result<dem_core::provider::ProviderState, String> {
         let c = BondCheckpoint {
             a: self.a.clone(),
             b: self.b.clone(),
@@ -872,11 +872,13 @@ impl ForceProvider for BondSet {
             released: self.released,
             events: self.events.clone(),
         };
-        serde_json::to_value(&c).unwrap_or(serde_json::Value::Null)
+        dem_core::provider::ProviderState::encode(&c).map_err(|e| format!("bond state: {e}"))
     }
 
-    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
-        let c: BondCheckpoint = serde_json::from_value(state.clone()).map_err(|e| format!("not a bond checkpoint of this version: {e}"))?;
+    fn restore(&mut self, state: &dem_core::provider::ProviderState, particles: &Particles) -> Result<(), String> {
+        let c: BondCheckpoint = state
+            .decode()
+            .map_err(|e| format!("not a bond checkpoint of this version ({e}); the checkpoint is damaged or from another version"))?;
         if c.id_a != self.id_a || c.id_b != self.id_b {
             return Err(format!(
                 "the checkpoint holds {} bonds between other particles than the {} of this set; create the bonds with the same scene, table and options",
@@ -885,8 +887,44 @@ impl ForceProvider for BondSet {
             ));
         }
         let nb = c.a.len();
-        if [c.b.len(), c.intact.len(), c.params.len(), c.state.len()].iter().any(|&l| l != nb) {
+        if [c.b.len(), c.id_a.len(), c.intact.len(), c.params.len(), c.state.len()].iter().any(|&l| l != nb) {
             return Err("bond arrays of different lengths: the checkpoint is damaged".into());
+        }
+        let n = particles.len();
+        if c.n_particles != n {
+            return Err(format!(
+                "the bonds were saved for {} particles, the checkpoint holds {n}: the checkpoint is damaged",
+                c.n_particles
+            ));
+        }
+        if let Some(k) = c.intact.iter().position(|&x| x > 1) {
+            return Err(format!("bond {k} has intact mark {}, not 0 or 1: the checkpoint is damaged", c.intact[k]));
+        }
+        // The dense indices must lie among the particles, and those of an intact bond name
+        // its particles (the force loop trusts them; a broken bond may point at a particle
+        // that has been removed).
+        for k in 0..nb {
+            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            let named = || particles.id[i] == c.id_a[k] && particles.id[j] == c.id_b[k];
+            if i >= n || j >= n || (c.intact[k] == 1 && !named()) {
+                return Err(format!(
+                    "bond {k} names particle indices {i} and {j}, which do not hold its particles {} and {} (of {n}): the checkpoint is damaged",
+                    c.id_a[k], c.id_b[k]
+                ));
+            }
+        }
+        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        if let Some(k) = (0..nb).find(|&k| {
+            let p = &c.params[k];
+            ![p.sn, p.st, p.sigma_c, p.tau_c, p.radius].iter().all(|x| x.is_finite()) || !finite(&c.state[k].f) || !finite(&c.state[k].m)
+        }) {
+            return Err(format!("bond {k} has a parameter or load that is not finite: the checkpoint is damaged"));
+        }
+        if ![c.stored, c.damping_loss, c.released].iter().all(|x| x.is_finite()) {
+            return Err("the bond energy accounts are not finite: the checkpoint is damaged".into());
+        }
+        if let Some(e) = c.events.iter().find(|e| e.bond >= nb) {
+            return Err(format!("a break event names bond {} of {nb}: the checkpoint is damaged", e.bond));
         }
         self.a = c.a;
         self.b = c.b;

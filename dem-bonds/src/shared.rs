@@ -52,10 +52,10 @@ impl ForceProvider for SharedBonds {
     fn frames(&self, particles: &Particles) -> Vec<(String, Frame)> {
         self.lock().frames(particles)
     }
-    fn checkpoint(&self) -> serde_json::Value {
+    fn checkpoint(&self) -> Result<dem_core::provider::ProviderState, String> {
         self.lock().checkpoint()
     }
-    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
-        self.lock().restore(state)
+    fn restore(&mut self, state: &dem_core::provider::ProviderState, particles: &Particles) -> Result<(), String> {
+        self.lock().restore(state, particles)
     }
 }

@@ -105,18 +105,48 @@ impl PairList {
     }
 
     /// Whether the list is well formed for `n` particles: n + 1 ascending offsets ending
-    /// at the number of pairs, every j above its row and below n (the pair loop relies on
-    /// it; checked when a list comes from a file).
+    /// at the number of pairs, every j above its row and below n, rows strictly
+    /// ascending (the pair loop relies on it; checked when a list comes from a file).
     pub fn is_consistent(&self, n: usize) -> bool {
-        self.offsets.len() == n + 1
-            && self.offsets.first() == Some(&0)
-            && self.offsets.windows(2).all(|w| w[0] <= w[1])
-            && *self.offsets.last().unwrap() as usize == self.neighbours.len()
-            && (self.images.is_empty() || self.images.len() == self.neighbours.len())
-            && self.images.iter().all(|&c| c < 27)
-            && (0..n).all(|i| {
-                self.neighbours[self.offsets[i] as usize..self.offsets[i + 1] as usize].iter().all(|&j| j as usize > i && (j as usize) < n)
-            })
+        self.check(n).is_ok()
+    }
+
+    /// As [`is_consistent`](Self::is_consistent), saying what is wrong: the number of
+    /// offsets, where they stop ascending, which pair names a particle out of range
+    /// (never a panic, whatever the arrays hold).
+    pub fn check(&self, n: usize) -> Result<(), String> {
+        if self.offsets.len() != n + 1 {
+            return Err(format!("pair list has {} row offsets for {n} particles (needs {})", self.offsets.len(), n + 1));
+        }
+        if self.offsets[0] != 0 {
+            return Err(format!("pair list starts at offset {}, not 0", self.offsets[0]));
+        }
+        if let Some(i) = self.offsets.windows(2).position(|w| w[0] > w[1]) {
+            return Err(format!("pair list offsets descend at row {i} ({} > {})", self.offsets[i], self.offsets[i + 1]));
+        }
+        if self.offsets[n] as usize != self.neighbours.len() {
+            return Err(format!("pair list offsets end at {}, but it holds {} pairs", self.offsets[n], self.neighbours.len()));
+        }
+        if !(self.images.is_empty() || self.images.len() == self.neighbours.len()) {
+            return Err(format!("pair list has {} periodic images for {} pairs", self.images.len(), self.neighbours.len()));
+        }
+        if let Some(k) = self.images.iter().position(|&c| c >= 27) {
+            return Err(format!("pair {k} has periodic image code {}, not below 27", self.images[k]));
+        }
+        for i in 0..n {
+            let (lo, hi) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
+            if let Some(k) = (lo..hi).find(|&k| {
+                let j = self.neighbours[k] as usize;
+                j <= i || j >= n || (k > lo && self.neighbours[k - 1] as usize >= j)
+            }) {
+                return Err(format!(
+                    "pair {k} joins particle index {i} to index {}, out of range or out of order (must lie above {i}, \
+                     below {n} and above the row's previous pair)",
+                    self.neighbours[k]
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// First particle of every pair (expanded from the rows).

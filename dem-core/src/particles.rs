@@ -12,6 +12,10 @@ use serde::{Deserialize, Serialize};
 /// Stable identity of a particle, unchanged by reordering.
 pub type ParticleId = u64;
 
+/// Most ids ever given per live particle that [`Particles::check`] accepts (beyond 2^24):
+/// a run that removes particles gives more ids than it keeps, but not 64 times as many.
+pub const MAX_IDS_PER_PARTICLE: u64 = 64;
+
 /// A named particle type: which material it is made of.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -141,12 +145,88 @@ impl Particles {
     }
 
     /// Dense index of every id: `index_of[id]` (ids are assigned 0, 1, 2 ...).
+    ///
+    /// One entry per id ever given (`next_id`), so [`check`](Self::check) bounds `next_id`
+    /// before state from a file gets here; an id at or beyond it is left out, not a panic.
     pub fn index_of_ids(&self) -> Vec<u32> {
         let mut index = vec![u32::MAX; self.next_id as usize];
         for (i, &id) in self.id.iter().enumerate() {
-            index[id as usize] = i as u32;
+            if let Some(slot) = index.get_mut(id as usize) {
+                *slot = i as u32;
+            }
         }
         index
+    }
+
+    /// The id the next particle will get (one more than any id given so far).
+    pub fn next_id(&self) -> ParticleId {
+        self.next_id
+    }
+
+    /// Checks particles read from a file before the simulation trusts them: every array
+    /// as long as `id`, fewer particles than `u32::MAX` (dense indices are `u32`), kinds
+    /// below `ntypes`, ids unique and below `next_id`, `next_id` at most
+    /// [`MAX_IDS_PER_PARTICLE`] per particle plus 2^24 (the id index takes 4 bytes per id
+    /// ever given, so a damaged `next_id` cannot make it allocate terabytes), finite
+    /// vectors, positive finite radii and masses, non-negative finite inverse masses and
+    /// inertias. The message names the field and the particle.
+    pub fn check(&self, ntypes: usize) -> Result<(), String> {
+        let n = self.id.len();
+        let lengths = [
+            ("kind", self.kind.len()),
+            ("pos", self.pos.len()),
+            ("vel", self.vel.len()),
+            ("omega", self.omega.len()),
+            ("force", self.force.len()),
+            ("torque", self.torque.len()),
+            ("radius", self.radius.len()),
+            ("mass", self.mass.len()),
+            ("inv_mass", self.inv_mass.len()),
+            ("inv_inertia", self.inv_inertia.len()),
+            ("coordination", self.coordination.len()),
+        ];
+        for (name, len) in lengths {
+            if len != n {
+                return Err(format!("particles.{name} has {len} entries for {n} particle ids (arrays of different lengths)"));
+            }
+        }
+        if n >= u32::MAX as usize {
+            return Err(format!("{n} particles: more than dense u32 indices can address"));
+        }
+        let most = (n as u64).saturating_mul(MAX_IDS_PER_PARTICLE).saturating_add(1 << 24);
+        if self.next_id < n as u64 || self.next_id > most {
+            return Err(format!("particles.next_id = {} is not sane for {n} particles (it must lie between {n} and {most})", self.next_id));
+        }
+        if let Some(i) = self.kind.iter().position(|&k| k as usize >= ntypes) {
+            return Err(format!("particle index {i} has kind {}, but the scene has {ntypes} particle types", self.kind[i]));
+        }
+        let mut seen = vec![false; self.next_id as usize];
+        for (i, &id) in self.id.iter().enumerate() {
+            match seen.get_mut(id as usize) {
+                None => return Err(format!("particle index {i} has id {id}, not below particles.next_id = {}", self.next_id)),
+                Some(s) if *s => return Err(format!("particle id {id} appears twice (duplicate ids; the second at index {i})")),
+                Some(s) => *s = true,
+            }
+        }
+        let vectors = [("pos", &self.pos), ("vel", &self.vel), ("omega", &self.omega), ("force", &self.force), ("torque", &self.torque)];
+        for (name, v) in vectors {
+            if let Some(i) = v.iter().position(|x| !x.iter().all(|c| c.is_finite())) {
+                return Err(format!("particles.{name} of particle {} (index {i}) is not finite: {:?}", self.id[i], v[i].as_slice()));
+            }
+        }
+        for (name, v, positive) in [
+            ("radius", &self.radius, true),
+            ("mass", &self.mass, true),
+            ("inv_mass", &self.inv_mass, false),
+            ("inv_inertia", &self.inv_inertia, false),
+        ] {
+            let bad = |x: f64| !x.is_finite() || x < 0.0 || (positive && x == 0.0);
+            if let Some(i) = v.iter().position(|&x| bad(x)) {
+                let want = if positive { "positive and finite" } else { "non-negative and finite" };
+                return Err(format!("particles.{name} of particle {} (index {i}) is {}, must be {want}", self.id[i], v[i]));
+            }
+        }
+        Ok(())
     }
 
     /// A plain copy of the particle state at `time`, for analysis and output.

@@ -6,6 +6,8 @@ use crate::math::Vec3;
 use crate::output::vtk::Frame;
 use crate::particles::Particles;
 
+pub use crate::checkpoint_format::ProviderState;
+
 /// Where a step stands, for providers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepContext {
@@ -76,13 +78,19 @@ pub trait ForceProvider: Send + Sync {
         Vec::new()
     }
 
-    /// State to store in a checkpoint.
-    fn checkpoint(&self) -> serde_json::Value {
-        serde_json::Value::Null
+    /// State to store in a checkpoint, encoded with [`ProviderState::encode`] (CBOR bytes,
+    /// compact at a million bonds); the message of an error names what could not be
+    /// encoded.
+    fn checkpoint(&self) -> Result<ProviderState, String> {
+        Ok(ProviderState::none())
     }
 
-    /// Restores the state written by [`checkpoint`](Self::checkpoint).
-    fn restore(&mut self, _state: &serde_json::Value) -> Result<(), String> {
+    /// Restores the state written by [`checkpoint`](Self::checkpoint), for the restored
+    /// `particles` (already checked: lengths, ids, finite values). The state comes from a
+    /// file: check every index and length against `particles` and this provider before
+    /// changing anything, and say what is wrong in the message, so that a damaged file is
+    /// an error, never a panic or a silently different run.
+    fn restore(&mut self, _state: &ProviderState, _particles: &Particles) -> Result<(), String> {
         Ok(())
     }
 }

@@ -1011,7 +1011,7 @@ impl ForceProvider for Walls {
         vec![("walls".into(), frame)]
     }
 
-    fn checkpoint(&self) -> serde_json::Value {
+    fn checkpoint(&self) -> Result<dem_core::provider::ProviderState, String> {
         let s = State {
             poses: self.walls.iter().map(|w| w.pose).collect(),
             hist: self.hist.clone(),
@@ -1022,13 +1022,56 @@ impl ForceProvider for Walls {
             loads: self.loads.clone(),
             samples: self.handle().samples(),
         };
-        serde_json::to_value(&s).unwrap_or(serde_json::Value::Null)
+        dem_core::provider::ProviderState::encode(&s).map_err(|e| format!("walls state: {e}"))
     }
 
-    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
-        let s: State = serde_json::from_value(state.clone()).map_err(|e| format!("walls state unreadable: {e}"))?;
-        if s.poses.len() != self.walls.len() {
-            return Err(format!("checkpoint has {} walls, this simulation {}", s.poses.len(), self.walls.len()));
+    fn restore(&mut self, state: &dem_core::provider::ProviderState, particles: &Particles) -> Result<(), String> {
+        let s: State =
+            state.decode().map_err(|e| format!("walls state unreadable ({e}); the checkpoint is damaged or from another version"))?;
+        let (nw, n) = (self.walls.len(), particles.len());
+        if s.poses.len() != nw || s.loads.len() != nw {
+            return Err(format!(
+                "checkpoint has {} wall poses and {} load cells, this simulation {nw} walls; add the same walls before restoring",
+                s.poses.len(),
+                s.loads.len()
+            ));
+        }
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        if let Some(k) = s.poses.iter().position(|p| {
+            ![p.time, p.angle].iter().all(|c| c.is_finite()) || !finite(&p.displacement) || !finite(&p.velocity) || !finite(&p.omega)
+        }) {
+            return Err(format!("wall {k} has a pose that is not finite: the checkpoint is damaged"));
+        }
+        if s.hist.len() != n {
+            return Err(format!(
+                "wall contact histories for {} particles, the checkpoint holds {n}: the checkpoint is damaged",
+                s.hist.len()
+            ));
+        }
+        for (i, hs) in s.hist.iter().enumerate() {
+            if let Some(h) = hs
+                .iter()
+                .find(|h| h.wall as usize >= nw || !finite(&h.normal) || !h.state.iter().all(|x| x.is_finite()) || !h.held.is_finite())
+            {
+                return Err(format!(
+                    "the wall history of particle index {i} names wall {} of {nw} or holds a value that is not finite: the checkpoint is damaged",
+                    h.wall
+                ));
+            }
+        }
+        for (name, v) in [("prev_force", &s.prev_force), ("prev_torque", &s.prev_torque)] {
+            if !(v.is_empty() || v.len() == n) || !v.iter().all(finite) {
+                return Err(format!(
+                    "walls `{name}` holds {} values for {n} particles or a value that is not finite: the checkpoint is damaged",
+                    v.len()
+                ));
+            }
+        }
+        if s.prev_force.len() != s.prev_torque.len() {
+            return Err("walls `prev_force` and `prev_torque` differ in length: the checkpoint is damaged".into());
+        }
+        if ![s.energy.stored, s.energy.dissipated, s.energy.work_in].iter().all(|x| x.is_finite()) {
+            return Err("walls energy is not finite: the checkpoint is damaged".into());
         }
         for (w, p) in self.walls.iter_mut().zip(&s.poses) {
             w.pose = *p;

@@ -27,7 +27,7 @@ fn restart_from_checkpoint_is_bit_identical() {
     // the checkpoint and run M steps gives the bit-identical particle state (and energy
     // budget, step count and time).
     let dir = scratch("restart");
-    let path = dir.join("checkpoint.json");
+    let path = dir.join("checkpoint.bin");
     let scene = periodic_pile();
     let mut a = simulation(&scene);
     // N: the first multiple of 50 steps past 500 with at least 40 contacts (the upper
@@ -62,7 +62,7 @@ fn restart_from_checkpoint_is_bit_identical() {
 #[test]
 fn checkpoint_of_another_scene_is_rejected() {
     let dir = scratch("other");
-    let path = dir.join("checkpoint.json");
+    let path = dir.join("checkpoint.bin");
     let scene = periodic_pile();
     let mut a = simulation(&scene);
     a.run_steps(10).unwrap();
@@ -72,7 +72,7 @@ fn checkpoint_of_another_scene_is_rejected() {
     let mut b = simulation(&other);
     match b.restore_checkpoint(&path) {
         Err(RunError::Checkpoint { path: p, message }) => {
-            assert!(p.contains("checkpoint.json"), "names the file: {p}");
+            assert!(p.contains("checkpoint.bin"), "names the file: {p}");
             assert!(message.contains("different scene"), "says why: {message}");
         }
         Err(e) => panic!("expected RunError::Checkpoint, got {e}"),
@@ -85,21 +85,32 @@ fn checkpoint_of_another_scene_is_rejected() {
 #[test]
 fn checkpoint_with_a_corrupt_pair_list_is_rejected() {
     // The pair loop trusts every neighbour index of the list; one read from a file is
-    // checked first, so an index beyond the particles is an error, not a crash.
+    // checked first, so an index beyond the particles is an error, not a crash (the
+    // payload is re-encoded with a valid checksum, so only the content check can see it).
+    use dem_core::checkpoint_format::{Value, decode, encode, open, seal};
     let dir = scratch("corrupt");
-    let path = dir.join("checkpoint.json");
+    let path = dir.join("checkpoint.bin");
     let scene = periodic_pile();
     let mut a = simulation(&scene);
     a.run_steps(10).unwrap();
     a.save_checkpoint(&path).unwrap();
-    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
-    let neighbours = json["search"]["list"]["neighbours"].as_array_mut().expect("the list is stored");
+    let bytes = std::fs::read(&path).unwrap();
+    let (header, payload) = open(&bytes).unwrap();
+    let mut v: Value = decode(payload).unwrap();
+    fn field<'a>(v: &'a mut Value, name: &str) -> &'a mut Value {
+        let m = v.as_map_mut().expect("a map");
+        &mut m.iter_mut().find(|(k, _)| k.as_text() == Some(name)).expect("the field is stored").1
+    }
+    let list = field(field(&mut v, "search"), "list");
+    let neighbours = field(list, "neighbours").as_array_mut().expect("the list is stored");
     assert!(!neighbours.is_empty());
-    neighbours[0] = serde_json::json!(1_000_000);
-    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    neighbours[0] = Value::Integer(1_000_000u32.into());
+    std::fs::write(&path, seal(header.scene_hash, &encode(&v).unwrap())).unwrap();
     let mut b = simulation(&scene);
     match b.restore_checkpoint(&path) {
-        Err(RunError::Checkpoint { message, .. }) => assert!(message.contains("corrupt"), "says why: {message}"),
+        Err(RunError::Checkpoint { message, .. }) => {
+            assert!(message.contains("damaged") && message.contains("out of range"), "says why: {message}")
+        }
         Err(e) => panic!("expected RunError::Checkpoint, got {e}"),
         Ok(()) => panic!("a corrupt pair list must be rejected"),
     }
