@@ -743,15 +743,36 @@ impl ForceProvider for BondSet {
         "bonds"
     }
 
+    /// A bond to a particle that is gone (removed from the run) ends: it is marked
+    /// broken and points at particle 0 from then on (its force is never computed again).
     fn on_reorder(&mut self, order: &[u32], particles: &Particles) {
-        let mut inv = vec![0u32; order.len()];
+        let old_n = self.a.iter().chain(&self.b).chain(order).map(|&x| x as usize + 1).max().unwrap_or(0);
+        let mut inv = vec![u32::MAX; old_n];
         for (k, &o) in order.iter().enumerate() {
             inv[o as usize] = k as u32;
         }
-        for x in self.a.iter_mut().chain(self.b.iter_mut()) {
-            *x = inv[*x as usize];
+        for k in 0..self.a.len() {
+            let (a, b) = (inv[self.a[k] as usize], inv[self.b[k] as usize]);
+            if a == u32::MAX || b == u32::MAX {
+                self.intact[k] = 0;
+            }
+            self.a[k] = if a == u32::MAX { 0 } else { a };
+            self.b[k] = if b == u32::MAX { 0 } else { b };
         }
         self.build_csr(particles.len());
+    }
+
+    /// `bonds.intact` and `bonds.broken` (counts).
+    fn observe(&self, quantity: &str) -> Option<f64> {
+        match quantity {
+            "bonds.intact" => Some(self.intact_count() as f64),
+            "bonds.broken" => Some((self.len() - self.intact_count()) as f64),
+            _ => None,
+        }
+    }
+
+    fn observables(&self) -> Vec<String> {
+        vec!["bonds.intact".into(), "bonds.broken".into()]
     }
 
     fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {

@@ -34,6 +34,12 @@ impl ForceProvider for SharedBonds {
     fn name(&self) -> &str {
         "bonds"
     }
+    fn observe(&self, quantity: &str) -> Option<f64> {
+        self.lock().observe(quantity)
+    }
+    fn observables(&self) -> Vec<String> {
+        self.lock().observables()
+    }
     fn on_reorder(&mut self, order: &[u32], particles: &Particles) {
         self.lock().on_reorder(order, particles)
     }

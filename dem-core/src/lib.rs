@@ -53,15 +53,18 @@ pub mod error;
 mod integrate;
 pub mod material;
 pub mod math;
+pub mod model;
 pub mod neighbour;
 pub mod output;
 mod pair_pass;
 pub mod particles;
 pub mod provider;
+pub mod region;
 pub mod rng;
 pub mod scene;
 pub mod simulation;
 pub mod snapshot;
+pub mod stage;
 pub mod timestep;
 
 pub use contact::{ContactEffect, ContactKinematics, ContactLaw, ContactLoad, EffectFactory, EffectRegistry, LawSpec, Stage};

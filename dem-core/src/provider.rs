@@ -93,4 +93,18 @@ pub trait ForceProvider: Send + Sync {
     fn restore(&mut self, _state: &ProviderState, _particles: &Particles) -> Result<(), String> {
         Ok(())
     }
+
+    /// A stage of the experiment begins at `time` (walls start or stop moving).
+    fn on_stage(&mut self, _stage: &str, _time: f64) {}
+
+    /// A quantity this provider measures, by name (`wall.platen.displacement`,
+    /// `bonds.broken` ...), for stage conditions and reports; `None` when unknown.
+    fn observe(&self, _quantity: &str) -> Option<f64> {
+        None
+    }
+
+    /// The names [`observe`](Self::observe) answers, for messages.
+    fn observables(&self) -> Vec<String> {
+        Vec::new()
+    }
 }

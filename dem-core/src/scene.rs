@@ -114,12 +114,21 @@ impl Scene {
         toml::to_string(self).expect("a scene always serialises")
     }
 
-    /// A stable 64-bit hash of the physics of the scene (FNV-1a over its TOML form,
-    /// without the thread count and output settings, which do not change results), to
-    /// cache runs and to check that a checkpoint belongs to the scene.
+    /// A stable 64-bit hash of the physics of the scene (FNV-1a over its TOML form),
+    /// to check that a checkpoint belongs to the scene: without the thread count and
+    /// output settings, which do not change results, and without the run's and the
+    /// stages' lengths and end conditions, so that a run can be extended (a longer
+    /// `duration`) and resumed. The model hash (`dem_core::model::Model::hash`) keeps
+    /// them: it names a result.
     pub fn hash(&self) -> u64 {
         let mut physics = self.clone();
         physics.run.threads = 0;
+        (physics.run.steps, physics.run.duration) = (None, None);
+        for s in &mut physics.stages {
+            (s.duration, s.steps, s.output_every) = (None, None, None);
+            s.until.clear();
+            (s.min_duration, s.check_every) = (0.0, 1);
+        }
         physics.output = OutputSettings::default();
         physics.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
     }

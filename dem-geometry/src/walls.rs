@@ -86,12 +86,25 @@ pub struct Wall {
     pub rigid: bool,
     /// Contact law of this wall (default: the scene's `[contact.default]`).
     pub contact: Option<LawSpec>,
+    /// The stage at whose start the motion's clock starts (none: at t = 0).
+    pub start: Option<String>,
+    /// The stage at whose start the wall stops where it is.
+    pub stop: Option<String>,
 }
 
 impl Wall {
     /// A fixed, non-rigid wall with the scene's default law.
     pub fn new(name: &str, shape: Shape, material: &str) -> Self {
-        Wall { name: name.into(), shape, material: material.into(), motion: Motion::Fixed, rigid: false, contact: None }
+        Wall {
+            name: name.into(),
+            shape,
+            material: material.into(),
+            motion: Motion::Fixed,
+            rigid: false,
+            contact: None,
+            start: None,
+            stop: None,
+        }
     }
 
     /// The same wall with motion `m`.
@@ -131,6 +144,12 @@ pub struct WallSpec {
     /// Contact law override.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact: Option<LawSpec>,
+    /// Stage at whose start the motion begins (its clock starts then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<String>,
+    /// Stage at whose start the wall stops.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<String>,
 }
 
 /// `shape = { plane = {...} }` and friends.
@@ -296,6 +315,8 @@ impl WallsSpec {
                 motion: w.motion.clone(),
                 rigid: w.rigid,
                 contact: w.contact.clone(),
+                start: w.start.clone(),
+                stop: w.stop.clone(),
             });
         }
         Ok(out)
@@ -411,9 +432,23 @@ struct WallRt {
     /// current pose (computed once per step, not per particle).
     centre: Vec3,
     plane: Option<(Vec3, Vec3)>,
+    /// When the motion's clock started (`None`: not yet), and whether it stopped.
+    clock: (Option<f64>, bool),
 }
 
 impl WallRt {
+    /// Moves the wall to time `t` on its own clock; before its start and after its
+    /// stop it rests where it is.
+    fn advance(&mut self, t: f64) {
+        match self.clock {
+            (Some(t0), false) => self.wall.motion.advance(&mut self.pose, t - t0),
+            _ => {
+                self.pose.velocity = Vec3::zeros();
+                self.pose.omega = Vec3::zeros();
+            }
+        }
+    }
+
     fn update_transform(&mut self) {
         self.rot = if self.pose.angle != 0.0 {
             Rotation3::from_axis_angle(&Unit::new_normalize(self.wall.motion.axis()), self.pose.angle)
@@ -527,6 +562,9 @@ struct State {
     last_step: u64,
     loads: Vec<LoadCell>,
     samples: Vec<LoadSample>,
+    /// Each wall's clock: when its motion started, and whether it stopped.
+    #[serde(default)]
+    clocks: Vec<(Option<f64>, bool)>,
 }
 
 /// All walls of a simulation, as one force provider.
@@ -625,6 +663,7 @@ impl Walls {
                 m.build_grid((r_max + reach) * 1.0001);
             }
             let origin = wall.motion.origin().unwrap_or_else(|| wall.shape.centre());
+            let wall_starts_now = wall.start.is_none();
             let mut rt = WallRt {
                 centre0: origin,
                 origin,
@@ -636,6 +675,7 @@ impl Walls {
                 tr: Vec3::zeros(),
                 centre: Vec3::zeros(),
                 plane: None,
+                clock: (if wall_starts_now { Some(0.0) } else { None }, false),
             };
             rt.update_transform();
             rts.push(rt);
@@ -886,7 +926,7 @@ impl ForceProvider for Walls {
 
     fn add_forces(&mut self, ctx: &StepContext, particles: &Particles, force: &mut [Vec3], torque: &mut [Vec3]) -> Result<(), RunError> {
         for w in &mut self.walls {
-            w.wall.motion.advance(&mut w.pose, ctx.time);
+            w.advance(ctx.time);
             w.update_transform();
         }
         let n = particles.len();
@@ -988,6 +1028,44 @@ impl ForceProvider for Walls {
         self.energy
     }
 
+    fn on_stage(&mut self, stage: &str, time: f64) {
+        for w in &mut self.walls {
+            if w.wall.start.as_deref() == Some(stage) {
+                w.clock.0 = Some(time);
+            }
+            if w.wall.stop.as_deref() == Some(stage) {
+                w.clock.1 = true;
+            }
+        }
+    }
+
+    /// `wall.<name>.displacement` (its norm, [m]), `.displacement_x|y|z`, `.force`
+    /// (the load's norm, [N]), `.force_x|y|z` and `.contacts`.
+    fn observe(&self, quantity: &str) -> Option<f64> {
+        let rest = quantity.strip_prefix("wall.")?;
+        let (name, what) = rest.rsplit_once('.')?;
+        let k = self.walls.iter().position(|w| w.wall.name == name)?;
+        let (d, f) = (self.walls[k].pose.displacement, self.loads[k].force);
+        Some(match what {
+            "displacement" => d.norm(),
+            "displacement_x" => d.x,
+            "displacement_y" => d.y,
+            "displacement_z" => d.z,
+            "force" => f.norm(),
+            "force_x" => f.x,
+            "force_y" => f.y,
+            "force_z" => f.z,
+            "contacts" => self.loads[k].contacts as f64,
+            _ => return None,
+        })
+    }
+
+    fn observables(&self) -> Vec<String> {
+        let parts =
+            ["displacement", "displacement_x", "displacement_y", "displacement_z", "force", "force_x", "force_y", "force_z", "contacts"];
+        self.walls.iter().flat_map(|w| parts.iter().map(move |p| format!("wall.{}.{p}", w.wall.name))).collect()
+    }
+
     fn frames(&self, _particles: &Particles) -> Vec<(String, Frame)> {
         let mut points = Vec::new();
         let mut tris = Vec::new();
@@ -1021,6 +1099,7 @@ impl ForceProvider for Walls {
             last_step: self.last_step,
             loads: self.loads.clone(),
             samples: self.handle().samples(),
+            clocks: self.walls.iter().map(|w| w.clock).collect(),
         };
         dem_core::provider::ProviderState::encode(&s).map_err(|e| format!("walls state: {e}"))
     }
@@ -1072,6 +1151,12 @@ impl ForceProvider for Walls {
         }
         if ![s.energy.stored, s.energy.dissipated, s.energy.work_in].iter().all(|x| x.is_finite()) {
             return Err("walls energy is not finite: the checkpoint is damaged".into());
+        }
+        if !(s.clocks.is_empty() || s.clocks.len() == nw) {
+            return Err(format!("checkpoint has {} wall clocks for {nw} walls: the checkpoint is damaged", s.clocks.len()));
+        }
+        for (w, c) in self.walls.iter_mut().zip(&s.clocks) {
+            w.clock = *c;
         }
         for (w, p) in self.walls.iter_mut().zip(&s.poses) {
             w.pose = *p;

@@ -162,6 +162,7 @@ impl EffectFactory for JkrCohesion {
         units: "J/m^2",
         min: 0.0,
         max: 2.0,
+        probe: 0.1,
         doc: "surface energy per surface gamma (EDEM convention, work of adhesion 2 gamma)",
     }];
     const DOC: &'static str = "JKR cohesion: force from the JKR contact radius, attached until the classical separation";

@@ -71,8 +71,14 @@ impl LaneCohesion for SjkrCohesion {
 impl EffectFactory for SjkrCohesion {
     const KEYWORD: &'static str = "sjkr";
     const STAGE: Stage = Stage::Cohesion;
-    const PARAMS: &'static [ParamInfo] =
-        &[ParamInfo { name: "cohesion_energy_density", units: "J/m^3", min: 0.0, max: 1e7, doc: "cohesion energy density k of F = -k A" }];
+    const PARAMS: &'static [ParamInfo] = &[ParamInfo {
+        name: "cohesion_energy_density",
+        units: "J/m^3",
+        min: 0.0,
+        max: 1e7,
+        probe: 1e4,
+        doc: "cohesion energy density k of F = -k A",
+    }];
     const DOC: &'static str = "simplified JKR cohesion -k A over the overlap lens (LIGGGHTS sjkr)";
     const REQUIRES: &'static [Stage] = &[Stage::Normal];
     type Params = SjkrParams;

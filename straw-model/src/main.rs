@@ -116,7 +116,7 @@ fn main() -> Result<()> {
                     p.value,
                     i.units,
                     format!("[{:e}, {:e}]", i.min, i.max),
-                    i.probe,
+                    p.probe_amplitude(),
                     i.doc
                 );
             }

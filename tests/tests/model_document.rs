@@ -236,3 +236,30 @@ fn a_branch_with_unchanged_parameters_continues_bit_identically() {
     other.run(|_, _| {}).unwrap();
     assert_ne!(other.simulation().particles().pos, a.pos);
 }
+
+#[test]
+fn a_parameter_set_on_a_running_experiment_equals_a_branch_with_it() {
+    // Run the fill, then change the rolling friction on the running experiment ...
+    let dir = temp("running");
+    let mut running = Experiment::new(pile(&dir)).unwrap();
+    let mut fill_only = pile(&dir);
+    fill_only.set("stage.lift.duration", 0.02).unwrap();
+    let mut first = Experiment::new(fill_only.clone()).unwrap();
+    first.run(|_, _| {}).unwrap();
+    let fill = dir.join("after-fill.ckpt");
+    running.resume(&fill).unwrap_or_else(|e| panic!("{e}"));
+    running.set_parameter("interaction.bead.bead.rolling_friction", 0.2).unwrap();
+    running.run(|_, _| {}).unwrap();
+    // ... and branch a model that has it from the same state: the same run, bit for bit.
+    let out = temp("running-branch");
+    let mut m = pile(&out);
+    m.set("interaction.bead.bead.rolling_friction", 0.2).unwrap();
+    let mut branch = Experiment::new(m).unwrap();
+    branch.branch(&fill).unwrap();
+    branch.run(|_, _| {}).unwrap();
+    assert_eq!(running.simulation().particles().pos, branch.simulation().particles().pos);
+    assert_eq!(running.simulation().particles().omega, branch.simulation().particles().omega);
+    // Walls cannot change under a running simulation.
+    let e = running.set_parameter("wall.tube.motion.linear.velocity.2", 0.2).unwrap_err().to_string();
+    assert!(e.contains("wall.tube.motion.linear.velocity.2"), "{e}");
+}

@@ -50,6 +50,10 @@ pub struct ParamInfo {
     pub min: f64,
     /// Upper physical bound.
     pub max: f64,
+    /// A physical perturbation for sensitivity work (signatures, finite differences),
+    /// in the same units; 0 where no absolute one fits (moduli, densities: then 5 %
+    /// of the value, `dem_core::model::Param::probe_amplitude`).
+    pub probe: f64,
     /// What it means.
     pub doc: &'static str,
 }

@@ -33,6 +33,20 @@ pub struct LawSpec {
     pub twisting: Option<EffectSpec>,
 }
 
+impl LawSpec {
+    /// The entry of `stage`, if the law has one.
+    pub fn stage(&self, stage: Stage) -> Option<&EffectSpec> {
+        match stage {
+            Stage::Normal => self.normal.as_ref(),
+            Stage::Damping => self.damping.as_ref(),
+            Stage::Cohesion => self.cohesion.as_ref(),
+            Stage::Tangential => self.tangential.as_ref(),
+            Stage::Rolling => self.rolling.as_ref(),
+            Stage::Twisting => self.twisting.as_ref(),
+        }
+    }
+}
+
 impl Default for LawSpec {
     /// EDEM's default Hertz-Mindlin (no slip): hertz + restitution + mindlin.
     fn default() -> Self {

@@ -132,6 +132,27 @@ impl Experiment {
         &self.stages
     }
 
+    /// Changes a parameter of the running experiment (friction, rolling friction,
+    /// restitution, a contact effect's parameter such as the surface energy): the
+    /// model is set and checked as [`Model::set`] does, and the simulation's laws are
+    /// built again ([`Simulation::update_parameters`]: contact histories are kept as
+    /// stored, the new value acts from the next step). Parameters that need a new
+    /// simulation (particles, walls, bonds) are refused with an error naming them.
+    pub fn set_parameter(&mut self, path: &str, value: f64) -> Result<(), ConfigError> {
+        let mut next = self.model.clone();
+        next.set(path, value)?;
+        if next.sections_canonical() != self.model.sections_canonical() {
+            return Err(ConfigError::invalid(
+                path,
+                value,
+                "changes walls or bonds, which a running simulation cannot take; set it before building, or branch from a checkpoint",
+            ));
+        }
+        self.sim.update_parameters(next.scene(), next.registry().effects())?;
+        self.model = next;
+        Ok(())
+    }
+
     /// Restores the checkpoint `path` (and its runner state beside it, `path` with
     /// extension `json`), written by a run of this same model: the run continues
     /// bit-identically.

@@ -357,6 +357,11 @@ impl Model {
         format!("{a:016x}{b:016x}")
     }
 
+    /// The sections' parts after defaults.
+    pub(crate) fn sections_canonical(&self) -> Vec<&serde_json::Value> {
+        self.sections.iter().map(|(_, info)| &info.canonical).collect()
+    }
+
     /// The document after defaults, as JSON with sorted keys.
     fn canonical(&self) -> serde_json::Value {
         let mut scene = self.scene.clone();

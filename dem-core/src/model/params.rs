@@ -19,6 +19,12 @@ pub struct Param {
 }
 
 impl Param {
+    /// The perturbation to probe this parameter with: the declared amplitude, or 5 %
+    /// of the value where none is declared (moduli and densities span decades).
+    pub fn probe_amplitude(&self) -> f64 {
+        if self.info.probe > 0.0 { self.info.probe } else { 0.05 * self.value.abs() }
+    }
+
     /// An error naming the path and the bounds when the value lies outside them.
     pub fn check(&self) -> Result<(), ConfigError> {
         let i = &self.info;

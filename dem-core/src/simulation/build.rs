@@ -19,23 +19,7 @@ impl Simulation {
         let new = scene.generate_particles()?;
         let ntypes = scene.particle_types.len();
         let present: Vec<bool> = (0..ntypes).map(|t| new.iter().any(|p| p.kind as usize == t)).collect();
-        // One law per unordered pair of types that occur.
-        let mut laws = Vec::new();
-        let mut law_index = vec![u16::MAX; ntypes * ntypes];
-        for a in 0..ntypes {
-            for b in a..ntypes {
-                if !(present[a] && present[b]) {
-                    continue;
-                }
-                let (ta, tb) = (&scene.particle_types[a], &scene.particle_types[b]);
-                let pair = materials.pair(type_material[a], type_material[b], false)?;
-                let spec = scene.law_for(&ta.name, &tb.name);
-                let law = ContactLaw::build(&spec, &pair, registry, &format!("contact (types {} and {})", ta.name, tb.name))?;
-                law_index[a * ntypes + b] = laws.len() as u16;
-                law_index[b * ntypes + a] = laws.len() as u16;
-                laws.push(law);
-            }
-        }
+        let (laws, law_index) = Self::build_laws(scene, registry, &present)?;
         let stride = laws.iter().map(|l| l.state_len()).max().unwrap_or(0);
         let (batch, batch_rolling) = Self::batch_plan(&laws);
         let mut particles = Particles::default();
@@ -126,14 +110,48 @@ impl Simulation {
             pool: Arc::new(pool),
             threads,
             series: None,
+            removed_count: 0,
+            removed_energy: 0.0,
         };
         let pool = sim.pool.clone();
         pool.install(|| {
-            sim.rebuild()?;
+            sim.rebuild(None)?;
             sim.compute_forces(false);
             Ok::<(), ConfigError>(())
         })?;
         Ok(sim)
+    }
+
+    /// One law per unordered pair of the particle types that occur (`present`), and
+    /// the law index of every ordered pair of types (`u16::MAX`: none).
+    pub(super) fn build_laws(
+        scene: &Scene,
+        registry: &EffectRegistry,
+        present: &[bool],
+    ) -> Result<(Vec<ContactLaw>, Vec<u16>), ConfigError> {
+        let materials = MaterialTable::new(scene.materials.clone(), scene.interactions.clone())?;
+        let ntypes = scene.particle_types.len();
+        let mut type_material = Vec::new();
+        for (k, t) in scene.particle_types.iter().enumerate() {
+            type_material.push(materials.index(&format!("particle_type[{k}].material"), &t.material)?);
+        }
+        let mut laws = Vec::new();
+        let mut law_index = vec![u16::MAX; ntypes * ntypes];
+        for a in 0..ntypes {
+            for b in a..ntypes {
+                if !(present[a] && present[b]) {
+                    continue;
+                }
+                let (ta, tb) = (&scene.particle_types[a], &scene.particle_types[b]);
+                let pair = materials.pair(type_material[a], type_material[b], false)?;
+                let spec = scene.law_for(&ta.name, &tb.name);
+                let law = ContactLaw::build(&spec, &pair, registry, &format!("contact (types {} and {})", ta.name, tb.name))?;
+                law_index[a * ntypes + b] = laws.len() as u16;
+                law_index[b * ntypes + a] = laws.len() as u16;
+                laws.push(law);
+            }
+        }
+        Ok((laws, law_index))
     }
 
     /// Which laws run through the batched kernel: the laws with the kernel (rolling

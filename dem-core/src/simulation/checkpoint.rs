@@ -78,10 +78,23 @@ impl Simulation {
     /// `check`) and the provider states. On any error the simulation is left as it was
     /// and the [`RunError::Checkpoint`] message names what is wrong and what to do.
     pub fn restore_checkpoint(&mut self, path: &Path) -> Result<(), RunError> {
+        self.restore_from(path, true)
+    }
+
+    /// Restores a checkpoint that a simulation of the same geometry but other
+    /// parameters wrote (friction, surface energy, bond strength ...): a settled state
+    /// seeds a run with this simulation's laws. Everything is checked as in
+    /// [`restore_checkpoint`](Self::restore_checkpoint) except the scene hash; the
+    /// particle types, history layout and providers must still fit.
+    pub fn restore_checkpoint_from_other_model(&mut self, path: &Path) -> Result<(), RunError> {
+        self.restore_from(path, false)
+    }
+
+    fn restore_from(&mut self, path: &Path, same_scene: bool) -> Result<(), RunError> {
         let err = |m: String| RunError::Checkpoint { path: path.display().to_string(), message: m };
         let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}; check the path and permissions")))?;
         let (header, payload) = format::open(&bytes).map_err(err)?;
-        if header.scene_hash != self.scene.hash() {
+        if same_scene && header.scene_hash != self.scene.hash() {
             return Err(err(format!(
                 "was written by a different scene (hash {:016x}, this scene {:016x}); resume with the scene that wrote it",
                 header.scene_hash,

@@ -111,6 +111,10 @@ impl Simulation {
                 normal: kin.normal,
                 normal_force: fn_,
                 tangential_force: load.tangential,
+                overlap: kin.overlap,
+                r_eff: kin.r_eff,
+                normal_force_signed: load.normal_force(),
+                contact_radius: (kin.r_eff * kin.overlap.max(0.0)).sqrt(),
             });
         });
         out

@@ -177,6 +177,16 @@ pub struct ContactRecord {
     pub normal_force: Vec3,
     /// Tangential force on i [N].
     pub tangential_force: Vec3,
+    /// Overlap r_i + r_j - |x_i - x_j| [m] (negative for a cohesive contact held
+    /// beyond touching).
+    pub overlap: f64,
+    /// Effective radius R* = r_i r_j / (r_i + r_j) [m].
+    pub r_eff: f64,
+    /// Normal force along `normal`, repulsive positive (elastic + damping + cohesion) [N].
+    pub normal_force_signed: f64,
+    /// Hertz contact radius a = sqrt(R* overlap) [m] (0 apart; a JKR contact's radius
+    /// is `dem_jkr::JkrCohesion::contact_radius`).
+    pub contact_radius: f64,
 }
 
 /// What a run did.

@@ -57,8 +57,7 @@ impl ContactEffect for RestitutionDamping {
 impl EffectFactory for RestitutionDamping {
     const KEYWORD: &'static str = "restitution";
     const STAGE: Stage = Stage::Damping;
-    const PARAMS: &'static [ParamInfo] =
-        &[ParamInfo { name: "restitution", units: "1", min: 0.01, max: 1.0, doc: "coefficient of restitution (pair table)" }];
+    const PARAMS: &'static [ParamInfo] = &[crate::material::RESTITUTION];
     const DOC: &'static str = "viscous normal damping from the coefficient of restitution (EDEM/LIGGGHTS form)";
     type Params = RestitutionParams;
     fn build(p: RestitutionParams, pair: &PairProperties) -> Result<Self, ConfigError> {

@@ -43,8 +43,7 @@ impl ContactEffect for ConstantTorqueRolling {
 impl EffectFactory for ConstantTorqueRolling {
     const KEYWORD: &'static str = "constant_torque";
     const STAGE: Stage = Stage::Rolling;
-    const PARAMS: &'static [ParamInfo] =
-        &[ParamInfo { name: "rolling_friction", units: "1", min: 0.0, max: 0.5, doc: "coefficient of rolling friction (pair table)" }];
+    const PARAMS: &'static [ParamInfo] = &[crate::material::ROLLING_FRICTION];
     const DOC: &'static str = "constant directional rolling torque mu_r R* F_n (Ai et al. 2011 type A)";
     type Params = ConstantTorqueParams;
     fn build(_: ConstantTorqueParams, pair: &PairProperties) -> Result<Self, ConfigError> {

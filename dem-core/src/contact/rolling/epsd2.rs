@@ -60,8 +60,8 @@ impl ContactEffect for Epsd2Rolling {
             load.friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
             if kr == 0.0 && load.tangential_stiffness_before > 0.0 {
                 // Touching no more but held (cohesion at negative overlap): the spring
-                // loses its stiffness, and the energy it held. Never on the batch
-                // kernel's lanes, which all overlap.
+                // loses its stiffness, and the energy it held (the batch kernel does the
+                // same where its cohesion effect holds contacts apart).
                 load.friction_loss += 0.5 * old / (load.tangential_stiffness_before * k.r_eff * k.r_eff);
             }
         }
@@ -93,8 +93,7 @@ impl ContactEffect for Epsd2Rolling {
 impl EffectFactory for Epsd2Rolling {
     const KEYWORD: &'static str = "epsd2";
     const STAGE: Stage = Stage::Rolling;
-    const PARAMS: &'static [ParamInfo] =
-        &[ParamInfo { name: "rolling_friction", units: "1", min: 0.0, max: 0.5, doc: "coefficient of rolling friction (pair table)" }];
+    const PARAMS: &'static [ParamInfo] = &[crate::material::ROLLING_FRICTION];
     const DOC: &'static str = "elastic-plastic rolling spring k_r = S_t R*^2 capped at mu_r R* F_n (LIGGGHTS epsd2)";
     const REQUIRES: &'static [Stage] = &[Stage::Tangential];
     type Params = Epsd2Params;

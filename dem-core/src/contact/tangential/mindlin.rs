@@ -113,8 +113,7 @@ impl ContactEffect for MindlinTangential {
 impl EffectFactory for MindlinTangential {
     const KEYWORD: &'static str = "mindlin";
     const STAGE: Stage = Stage::Tangential;
-    const PARAMS: &'static [ParamInfo] =
-        &[ParamInfo { name: "static_friction", units: "1", min: 0.0, max: 1.5, doc: "coefficient of static friction (pair table)" }];
+    const PARAMS: &'static [ParamInfo] = &[crate::material::STATIC_FRICTION];
     const DOC: &'static str = "Mindlin tangential spring 8 G* sqrt(R* overlap) with history and Coulomb cap";
     type Params = MindlinParams;
     fn build(p: MindlinParams, pair: &PairProperties) -> Result<Self, ConfigError> {
