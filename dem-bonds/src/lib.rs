@@ -70,4 +70,4 @@ pub use error::BondError;
 pub use section::{BondsSection, BondsSpec, register};
 pub use set::{BondBroken, BondLoad, BondOptions, BondSet, BondSummary, BreakMode};
 pub use shared::SharedBonds;
-pub use table::{BondEntry, BondParams, BondSpread, BondTable, BondType};
+pub use table::{BondEntry, BondParams, BondSpread, BondTable, BondType, BreakLoads};

@@ -58,6 +58,26 @@ impl BondParams {
     pub fn k_bend(&self) -> f64 {
         self.sn * self.inertia()
     }
+    /// The loads that break the bond when each acts alone (Potyondy and Cundall 2004:
+    /// the largest normal stress -F_n/A + |M_b| R_B/I reaches sigma_c, or the largest
+    /// shear stress |F_t|/A + |M_t| R_B/J reaches tau_c).
+    ///
+    /// ```
+    /// // The worked example of physics reference 4.4: R_B = 1 mm, sigma_c = tau_c = 1e7 Pa.
+    /// let p = dem_bonds::BondParams { sn: 5e13, st: 5e13 / 2.6, sigma_c: 1e7, tau_c: 1e7, radius: 1e-3 };
+    /// let b = p.break_loads();
+    /// assert!((b.tension - 31.416).abs() < 1e-3 && (b.shear - 31.416).abs() < 1e-3);
+    /// assert!((b.bending - 7.8540e-3).abs() < 1e-7 && (b.torsion - 1.5708e-2).abs() < 1e-6);
+    /// ```
+    pub fn break_loads(&self) -> BreakLoads {
+        BreakLoads {
+            tension: self.sigma_c * self.area(),
+            shear: self.tau_c * self.area(),
+            bending: self.sigma_c * self.inertia() / self.radius,
+            torsion: self.tau_c * self.polar() / self.radius,
+        }
+    }
+
     /// Checks every value is finite and positive.
     pub fn validate(&self, field: &str) -> Result<(), BondError> {
         positive(&format!("{field}.sn"), self.sn)?;
@@ -67,6 +87,19 @@ impl BondParams {
         positive(&format!("{field}.radius"), self.radius)?;
         Ok(())
     }
+}
+
+/// The single loads that break a bond ([`BondParams::break_loads`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BreakLoads {
+    /// Axial pull sigma_c A [N].
+    pub tension: f64,
+    /// Shear force tau_c A [N].
+    pub shear: f64,
+    /// Bending moment sigma_c I / R_B [N m].
+    pub bending: f64,
+    /// Twisting moment tau_c J / R_B [N m].
+    pub torsion: f64,
 }
 
 /// One `[[bond]]` entry: a group letter, the pairs of particle types it covers

@@ -45,6 +45,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod bench_scenes;
+pub mod builder;
 pub mod checkpoint_format;
 pub mod contact;
 pub mod domain;

@@ -1,123 +1,30 @@
 //! Small scenes for the verification tests, and a recorder for two-body impacts.
 
 use crate::analytic::{G, GLASS, Mat};
-use dem_core::scene::{ContactSettings, OutputSettings, ParticleSource, RunSettings};
-use dem_core::{Domain, EffectRegistry, Interaction, LawSpec, ParticleType, Scene, Simulation, Vec3};
+use dem_core::{EffectRegistry, LawSpec, Scene, Simulation, Vec3};
 
-/// Builds a [`Scene`] in Rust: no gravity, a closed box of +-0.1 m, one worker thread,
-/// the default Hertz-Mindlin law, unless told otherwise. Each material added also
-/// defines a particle type of the same name.
-#[derive(Clone, Debug)]
-pub struct SceneBuilder {
-    /// The scene being built.
-    pub scene: Scene,
-}
+pub use dem_core::builder::SceneBuilder;
 
-impl Default for SceneBuilder {
-    fn default() -> Self {
-        Self::new()
+impl From<&Mat> for dem_core::Material {
+    fn from(m: &Mat) -> Self {
+        m.material()
     }
 }
 
-impl SceneBuilder {
-    /// An empty scene (see the type's documentation for the defaults).
-    pub fn new() -> Self {
-        SceneBuilder {
-            scene: Scene {
-                gravity: [0.0; 3],
-                domain: Domain { lo: [-0.1; 3], hi: [0.1; 3], periodic: [false; 3] },
-                run: RunSettings { threads: 1, ..RunSettings::default() },
-                materials: Vec::new(),
-                particle_types: Vec::new(),
-                interactions: Vec::new(),
-                contact: ContactSettings::default(),
-                particles: Vec::new(),
-                output: OutputSettings::default(),
-                seed: None,
-                stages: Vec::new(),
-                remove: Vec::new(),
-            },
-        }
+impl AsRef<str> for Mat {
+    fn as_ref(&self) -> &str {
+        self.name
     }
+}
 
-    /// Adds a material and a particle type of the same name.
-    pub fn material(mut self, m: &Mat) -> Self {
-        self.scene.materials.push(m.material());
-        self.scene.particle_types.push(ParticleType { name: m.name.into(), material: m.name.into() });
-        self
-    }
+/// The simulation of a built scene with the core effects, panicking with the error.
+pub trait CoreSimulation {
+    /// Builds it.
+    fn simulation(self) -> Simulation;
+}
 
-    /// Adds the interaction of materials `a` and `b`.
-    pub fn interaction(mut self, a: &Mat, b: &Mat, restitution: f64, static_friction: f64, rolling_friction: f64) -> Self {
-        self.scene.interactions.push(Interaction::new(a.name, b.name, restitution, static_friction, rolling_friction));
-        self
-    }
-
-    /// Sets gravity [m/s^2].
-    pub fn gravity(mut self, g: [f64; 3]) -> Self {
-        self.scene.gravity = g;
-        self
-    }
-
-    /// Sets the domain.
-    pub fn domain(mut self, lo: [f64; 3], hi: [f64; 3], periodic: [bool; 3]) -> Self {
-        self.scene.domain = Domain { lo, hi, periodic };
-        self
-    }
-
-    /// Sets the time step [s].
-    pub fn dt(mut self, dt: f64) -> Self {
-        self.scene.run.dt = Some(dt);
-        self
-    }
-
-    /// Sets the largest expected impact speed for the Hertz time-step limit [m/s].
-    pub fn max_velocity(mut self, v: f64) -> Self {
-        self.scene.run.max_velocity = v;
-        self
-    }
-
-    /// Sets the neighbour-list skin [m].
-    pub fn skin(mut self, skin: f64) -> Self {
-        self.scene.run.skin = Some(skin);
-        self
-    }
-
-    /// Sets the number of worker threads.
-    pub fn threads(mut self, n: usize) -> Self {
-        self.scene.run.threads = n;
-        self
-    }
-
-    /// Sets the default contact law.
-    pub fn law(mut self, law: LawSpec) -> Self {
-        self.scene.contact.default = law;
-        self
-    }
-
-    /// Adds one free sphere of type `kind` (its id is the number of particles before it).
-    pub fn sphere(self, kind: &str, radius: f64, position: [f64; 3], velocity: [f64; 3]) -> Self {
-        self.list(kind, radius, vec![position], vec![velocity], false)
-    }
-
-    /// Adds one frozen sphere of type `kind`.
-    pub fn frozen_sphere(self, kind: &str, radius: f64, position: [f64; 3]) -> Self {
-        self.list(kind, radius, vec![position], Vec::new(), true)
-    }
-
-    /// Adds a list of spheres of one radius.
-    pub fn list(mut self, kind: &str, radius: f64, positions: Vec<[f64; 3]>, velocities: Vec<[f64; 3]>, frozen: bool) -> Self {
-        self.scene.particles.push(ParticleSource::List { kind: kind.into(), radius, positions, velocities, frozen });
-        self
-    }
-
-    /// The scene.
-    pub fn build(self) -> Scene {
-        self.scene
-    }
-
-    /// The simulation of the scene, with the core effects.
-    pub fn simulation(self) -> Simulation {
+impl CoreSimulation for SceneBuilder {
+    fn simulation(self) -> Simulation {
         simulation(&self.scene)
     }
 }

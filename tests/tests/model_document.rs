@@ -13,7 +13,7 @@ fn registry() -> ModelRegistry {
 }
 
 /// A small tube fill: 120 beads inserted in a cylinder region, a floor plane and a
-/// tube that rises in stage `lift`, an apron cut at 12 mm.
+/// tube that rises in stage `lift`, an apron cut at 7.5 mm.
 const PILE: &str = r#"
 seed = 11
 gravity = [0.0, 0.0, -9.81]
@@ -76,7 +76,7 @@ name = "lift"
 duration = 0.08
 [[remove]]
 name = "apron"
-region = { cylinder = { base = [0.0, 0.0, -0.005], radius = 0.012, height = 0.06 } }
+region = { cylinder = { base = [0.0, 0.0, -0.005], radius = 0.0075, height = 0.06 } }
 every = 50
 "#;
 
@@ -202,7 +202,7 @@ fn a_staged_pile_fills_settles_lifts_and_cuts_its_apron() {
     let removed: u64 = summary.stages.iter().flat_map(|s| &s.removed).map(|(_, n)| n).sum();
     assert_eq!(removed, sim.removed_count());
     assert_eq!(sim.particles().len() as u64 + removed, 120);
-    assert!(sim.particles().pos.iter().all(|x| (x.x * x.x + x.y * x.y).sqrt() <= 0.012 + 1e-3));
+    assert!(removed > 0 && sim.particles().pos.iter().all(|x| (x.x * x.x + x.y * x.y).sqrt() <= 0.0075 + 1e-3));
     // The energy budget still closes with the removed particles booked.
     let e = summary.energy;
     assert!(((e.total() - summary.energy_start.total()) / summary.energy_start.total().abs()).abs() < 0.05, "{e}");
@@ -262,4 +262,24 @@ fn a_parameter_set_on_a_running_experiment_equals_a_branch_with_it() {
     // Walls cannot change under a running simulation.
     let e = running.set_parameter("wall.tube.motion.linear.velocity.2", 0.2).unwrap_err().to_string();
     assert!(e.contains("wall.tube.motion.linear.velocity.2"), "{e}");
+}
+
+#[test]
+fn a_run_resumed_from_a_checkpoint_inside_a_stage_ends_bit_identically() {
+    let dir = temp("resume");
+    let mut m = pile(&dir);
+    m.set("output.checkpoint_every", 1500.0).unwrap();
+    let mut whole = Experiment::new(m.clone()).unwrap();
+    let total = whole.run(|_, _| {}).unwrap();
+    let removed = whole.simulation().removed_count();
+    assert!(removed > 0, "the case should cut some apron to test the books of removal");
+    // The last periodic checkpoint lies inside a stage; resume from it.
+    let mut resumed = Experiment::new(m).unwrap();
+    resumed.resume(&dir.join("checkpoint.ckpt")).unwrap();
+    assert!(resumed.simulation().step_count() > 0 && resumed.simulation().step_count() < whole.simulation().step_count());
+    let rest = resumed.run(|_, _| {}).unwrap();
+    assert_eq!(resumed.simulation().particles().pos, whole.simulation().particles().pos);
+    assert_eq!(resumed.simulation().removed_count(), removed);
+    assert_eq!(rest.energy, total.energy);
+    assert_eq!(rest.stages, total.stages);
 }

@@ -28,6 +28,11 @@ struct Checkpoint<'a> {
     omega_pred: Cow<'a, [Vec3]>,
     damping_loss: f64,
     friction_loss: f64,
+    /// Particles removed so far and the energy they took.
+    #[serde(default)]
+    removed_count: u64,
+    #[serde(default)]
+    removed_energy: f64,
     series: Option<(usize, Cow<'a, [PvdEntry]>)>,
     providers: Vec<ProviderState>,
 }
@@ -58,6 +63,8 @@ impl Simulation {
             omega_pred: Cow::Borrowed(&self.omega_pred),
             damping_loss: self.damping_loss,
             friction_loss: self.friction_loss,
+            removed_count: self.removed_count,
+            removed_energy: self.removed_energy,
             series: self.series.as_ref().map(|s| (s.frames_written(), Cow::Borrowed(s.entries()))),
             providers,
         };
@@ -221,7 +228,7 @@ impl Simulation {
                 return Err(format!("{name} of particle index {i} is not finite"));
             }
         }
-        for (name, x) in [("damping_loss", c.damping_loss), ("friction_loss", c.friction_loss)] {
+        for (name, x) in [("damping_loss", c.damping_loss), ("friction_loss", c.friction_loss), ("removed_energy", c.removed_energy)] {
             if !x.is_finite() {
                 return Err(format!("energy account {name} = {x} J is not finite"));
             }
@@ -267,6 +274,8 @@ impl Simulation {
         self.state = c.state.into_owned();
         self.damping_loss = c.damping_loss;
         self.friction_loss = c.friction_loss;
+        self.removed_count = c.removed_count;
+        self.removed_energy = c.removed_energy;
         let n = self.particles.len();
         self.frozen = (0..n).map(|i| self.particles.is_frozen(i)).collect();
         self.reset_pair_buffers();
