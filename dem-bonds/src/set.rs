@@ -33,13 +33,14 @@ pub struct BondOptions {
     pub seed: u64,
     /// Bond damping ratio beta (default 0 = off): see [`BondSet`].
     pub damping_ratio: f64,
-    /// Print the creation summary to standard output (default on).
+    /// Print the creation summary to standard output (default off: a library leaves
+    /// the printing to its caller, which has [`BondSet::summary`]).
     pub print_summary: bool,
 }
 
 impl Default for BondOptions {
     fn default() -> Self {
-        BondOptions { gap_factor: 1.01, gap: 0.0, sample_spread: false, seed: 0, damping_ratio: 0.0, print_summary: true }
+        BondOptions { gap_factor: 1.01, gap: 0.0, sample_spread: false, seed: 0, damping_ratio: 0.0, print_summary: false }
     }
 }
 
@@ -349,7 +350,7 @@ impl BondSet {
     /// `options.gap_factor x (r_i + r_j) + options.gap` whose pair of particle types has
     /// a bond type in `table` (looked up by particle type name), stress-free, ordered by
     /// the ids of their particles. Pairs of two frozen particles are not bonded. The
-    /// summary ([`BondSet::summary`]) is printed unless `options.print_summary` is off.
+    /// summary ([`BondSet::summary`]) is printed only with `options.print_summary`.
     pub fn create(sim: &Simulation, table: &BondTable, options: &BondOptions) -> Result<BondSet, BondError> {
         table.validate()?;
         positive("gap_factor", options.gap_factor)?;

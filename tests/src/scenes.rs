@@ -11,12 +11,6 @@ impl From<&Mat> for dem_core::Material {
     }
 }
 
-impl AsRef<str> for Mat {
-    fn as_ref(&self) -> &str {
-        self.name
-    }
-}
-
 /// The simulation of a built scene with the core effects, panicking with the error.
 pub trait CoreSimulation {
     /// Builds it.
@@ -169,7 +163,7 @@ pub fn periodic_pile() -> Scene {
     }
     SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.05)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
         .law(LawSpec::with_rolling("epsd2"))
         .gravity([0.0, 0.0, -G])
         .domain([0.0, 0.0, -0.002], [8.0 * s, 8.0 * s, 0.05], [true, true, false])

@@ -186,7 +186,7 @@ fn hm2_time_step_limits() {
     // The simulation's limit: 0.2 x min(T_R, t_H(v_max)), t_H = 2.87 (m*^2/(R* E*^2 v))^(1/5).
     let sim = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.3, 0.0)
         .max_velocity(20.0)
         .sphere("glass", 0.01, [-0.02, 0.0, 0.0], [0.0; 3])
         .sphere("glass", 0.01, [0.02, 0.0, 0.0], [0.0; 3])
@@ -390,7 +390,7 @@ fn scene_laws_use_the_fast_path() {
     // The law a simulation builds for the default scene keyword set is the fast one.
     let scene: Scene = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.1)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.3, 0.1)
         .law(LawSpec::with_rolling("epsd2"))
         .sphere("glass", 0.001, [0.0; 3], [0.0; 3])
         .build();

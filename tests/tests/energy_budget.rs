@@ -27,7 +27,7 @@ fn pair_impact(dt: f64, batched: bool) -> Simulation {
     let (r, v, a) = (1e-3, 0.5, 45f64.to_radians());
     let b = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.05)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
         .law(LawSpec::with_rolling("epsd2"))
         .dt(dt)
         .max_velocity(2.0)
@@ -83,8 +83,8 @@ fn damped_sliding_wall_impact_balances_to_second_order() {
             let b = SceneBuilder::new()
                 .material(&GLASS)
                 .material(&Q235)
-                .interaction(&GLASS, &Q235, 0.5, 0.5, 0.05)
-                .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.05)
+                .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.05)
+                .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
                 .law(LawSpec::with_rolling("epsd2"))
                 .dt(dt)
                 .max_velocity(2.0)
@@ -114,8 +114,8 @@ fn set_up_leaves_wall_springs_unloaded() {
         let b = SceneBuilder::new()
             .material(&GLASS)
             .material(&Q235)
-            .interaction(&GLASS, &Q235, restitution, 0.5, 0.0)
-            .interaction(&GLASS, &GLASS, restitution, 0.5, 0.0)
+            .interaction(GLASS.name, Q235.name, restitution, 0.5, 0.0)
+            .interaction(GLASS.name, GLASS.name, restitution, 0.5, 0.0)
             .dt(1e-7)
             .sphere("glass", r, [0.0, 0.0, r - delta], [0.2, 0.0, 0.0]);
         let (sim, _) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);

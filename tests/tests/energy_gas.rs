@@ -27,7 +27,7 @@ fn elastic_gas(static_friction: f64) -> Simulation {
     let l = spacing * n as f64;
     SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 1.0, static_friction, 0.0)
+        .interaction(GLASS.name, GLASS.name, 1.0, static_friction, 0.0)
         .domain([0.0; 3], [l; 3], [true; 3])
         .dt(1e-7)
         .max_velocity(7.0)
@@ -101,7 +101,7 @@ fn set_up_leaves_the_springs_unloaded() {
     for restitution in [1.0, 0.5] {
         let sim = SceneBuilder::new()
             .material(&GLASS)
-            .interaction(&GLASS, &GLASS, restitution, 0.5, 0.0)
+            .interaction(GLASS.name, GLASS.name, restitution, 0.5, 0.0)
             .dt(1e-7)
             .list("glass", r, vec![[0.0; 3], [2.0 * r - delta, 0.0, 0.0]], vec![[0.0, 0.1, 0.0], [0.0, -0.1, 0.0]], false)
             .simulation();

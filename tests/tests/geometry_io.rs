@@ -72,8 +72,8 @@ fn one_glass(threads: usize) -> Simulation {
     let b = SceneBuilder::new()
         .material(&GLASS)
         .material(&Q235)
-        .interaction(&GLASS, &Q235, 0.5, 0.5, 0.0)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.0);
+        .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.0);
     let b = b.dt(2e-6).gravity([0.0, 0.0, -G]).threads(threads).sphere("glass", 0.01, [0.0, 0.0, 0.05], [0.0; 3]);
     simulation(&b.build())
 }
@@ -90,7 +90,7 @@ fn walls_toml_is_checked() {
     let e = Walls::from_toml(zero, &sim, &reg, here).err().expect("zero normal refused").to_string();
     assert!(e.contains("wall[0].shape.plane.normal"), "{e}");
     // A wall material without an interaction with the particle material.
-    let b = SceneBuilder::new().material(&GLASS).material(&Q235).interaction(&GLASS, &GLASS, 0.5, 0.5, 0.0).dt(2e-6).sphere(
+    let b = SceneBuilder::new().material(&GLASS).material(&Q235).interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.0).dt(2e-6).sphere(
         "glass",
         0.01,
         [0.0, 0.0, 0.05],
@@ -114,8 +114,8 @@ fn beads(threads: usize, seed: u64, velocity: [f64; 3]) -> Simulation {
     let mut b = SceneBuilder::new()
         .material(&SOFT)
         .material(&Q235)
-        .interaction(&SOFT, &Q235, 0.5, 0.5, 0.001)
-        .interaction(&SOFT, &SOFT, 0.5, 0.5, 0.001);
+        .interaction(SOFT.name, Q235.name, 0.5, 0.5, 0.001)
+        .interaction(SOFT.name, SOFT.name, 0.5, 0.5, 0.001);
     b = b.dt(5e-6).gravity([0.0, 0.0, -G]).threads(threads).law(dem_core::LawSpec::with_rolling("epsd2"));
     b.scene.particles.push(dem_core::scene::ParticleSource::Random {
         kind: "bead".into(),

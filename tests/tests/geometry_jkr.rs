@@ -25,7 +25,7 @@ fn drop_on(shape: Shape, v: f64) -> (bool, f64) {
     let law = LawSpec { cohesion: Some(EffectSpec::new("jkr").with("surface_energy", 0.1)), ..LawSpec::default() };
     let b = SceneBuilder::new()
         .material(&BEAD)
-        .interaction(&BEAD, &BEAD, 1.0, 0.0, 0.0)
+        .interaction(BEAD.name, BEAD.name, 1.0, 0.0, 0.0)
         .domain([-0.01; 3], [0.01; 3], [false; 3])
         .dt(2e-7)
         .law(law)

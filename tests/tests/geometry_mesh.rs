@@ -86,8 +86,8 @@ fn rebound(shape: Shape, x: f64, y: f64, theta: f64, e: f64, mu: f64) -> Vec3 {
     let mut b = SceneBuilder::new()
         .material(&m)
         .material(&Q235)
-        .interaction(&m, &Q235, e, mu, 0.0)
-        .interaction(&m, &m, e, mu, 0.0)
+        .interaction(m.name, Q235.name, e, mu, 0.0)
+        .interaction(m.name, m.name, e, mu, 0.0)
         .dt(t_c / 200.0)
         .max_velocity(v)
         .law(LawSpec::default())
@@ -124,8 +124,8 @@ fn glass_on(shape: Shape, v: [f64; 3], e: f64) -> (dem_core::Simulation, dem_geo
     let b = SceneBuilder::new()
         .material(&m)
         .material(&Q235)
-        .interaction(&m, &Q235, e, 0.5, 0.0)
-        .interaction(&m, &m, e, 0.5, 0.0)
+        .interaction(m.name, Q235.name, e, 0.5, 0.0)
+        .interaction(m.name, m.name, e, 0.5, 0.0)
         .gravity([0.0, 0.0, -G])
         .dt(2e-6)
         .sphere(m.name, r, [-0.04, -0.03, r - delta], v);
@@ -175,8 +175,8 @@ fn drum(n: u32, steps: u64, length: f64) {
     let mut b = SceneBuilder::new()
         .material(&soft)
         .material(&Q235)
-        .interaction(&soft, &Q235, 0.5, 0.5, 0.0)
-        .interaction(&soft, &soft, 0.5, 0.5, 0.0)
+        .interaction(soft.name, Q235.name, 0.5, 0.5, 0.0)
+        .interaction(soft.name, soft.name, 0.5, 0.5, 0.0)
         .gravity([0.0, 0.0, -G])
         .domain([-0.07, -0.01, -0.07], [0.07, length + 0.01, 0.07], [false; 3])
         .dt(2e-5);
@@ -251,8 +251,8 @@ fn analytic_cylinder_contacts_inside_and_outside() {
     let b = SceneBuilder::new()
         .material(&GLASS)
         .material(&Q235)
-        .interaction(&GLASS, &Q235, 0.5, 0.5, 0.0)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.0)
         .dt(1e-7)
         .list("glass", 0.002, vec![[0.0095, 0.0, 0.01], [0.0, 0.0085, 0.01]], Vec::new(), false);
     let sim = simulation(&b.build());

@@ -22,8 +22,8 @@ fn tube_lifted_on_schedule() {
     let b = SceneBuilder::new()
         .material(&GLASS)
         .material(&Q235)
-        .interaction(&GLASS, &Q235, 0.5, 0.5, 0.0)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.0)
         .dt(1e-4);
     let mut b = b.sphere("glass", 0.001, [0.09, 0.09, 0.09], [0.0; 3]);
     b.scene.run.allow_large_time_step = true; // a lone particle far from every wall
@@ -66,8 +66,8 @@ fn press(motion: Motion, steps: u64) -> (dem_core::Simulation, dem_geometry::Wal
     let b = SceneBuilder::new()
         .material(&STEEL_BALL)
         .material(&Q235)
-        .interaction(&STEEL_BALL, &Q235, 0.3, 0.3, 0.0)
-        .interaction(&STEEL_BALL, &STEEL_BALL, 0.3, 0.3, 0.0)
+        .interaction(STEEL_BALL.name, Q235.name, 0.3, 0.3, 0.0)
+        .interaction(STEEL_BALL.name, STEEL_BALL.name, 0.3, 0.3, 0.0)
         .law(LawSpec::default())
         .dt(5e-7)
         .sphere("ball", r, [0.0, 0.0, r], [0.0; 3]);
@@ -143,8 +143,8 @@ fn linear_and_rotating_walls_move_as_told() {
     let b = SceneBuilder::new()
         .material(&GLASS)
         .material(&Q235)
-        .interaction(&GLASS, &Q235, 0.5, 0.5, 0.0)
-        .interaction(&GLASS, &GLASS, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.0)
         .dt(1e-4);
     let mut b = b.sphere("glass", 0.001, [0.09, 0.09, 0.09], [0.0; 3]);
     b.scene.run.allow_large_time_step = true; // a lone particle far from every wall
@@ -192,8 +192,8 @@ fn energy_budget_balances_for_a_bouncing_ball() {
     let b = SceneBuilder::new()
         .material(&GLASS)
         .material(&Q235)
-        .interaction(&GLASS, &Q235, 0.5, 0.3, 0.0)
-        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.0)
+        .interaction(GLASS.name, Q235.name, 0.5, 0.3, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.3, 0.0)
         .gravity([0.0, 0.0, -G])
         .dt(1e-6)
         .sphere("glass", 0.005, [0.0, 0.0, 0.025], [0.3, 0.0, 0.0]);

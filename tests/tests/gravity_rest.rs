@@ -16,7 +16,7 @@ fn free_fall_is_exact_for_velocity_verlet() {
     let (x0, v0) = (Vec3::new(-0.05, 0.01, 0.08), Vec3::new(0.3, -0.1, 0.2));
     let mut sim = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.3, 0.0)
         .gravity([0.0, 0.0, -G])
         .sphere("glass", 0.01, [x0.x, x0.y, x0.z], [v0.x, v0.y, v0.z])
         .simulation();
@@ -42,7 +42,7 @@ fn resting_on_frozen_sphere(law: LawSpec, restitution: f64, static_friction: f64
     let r = 0.01;
     SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, restitution, static_friction, rolling)
+        .interaction(GLASS.name, GLASS.name, restitution, static_friction, rolling)
         .law(law)
         .gravity([0.0, 0.0, -G])
         .frozen_sphere("glass", r, [0.0, 0.0, 0.0])

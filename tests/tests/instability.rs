@@ -9,7 +9,7 @@ use tests::*;
 fn pair(distance: f64, speed: f64, dt: Option<f64>) -> Simulation {
     let mut b = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.5, 0.3, 0.0)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.3, 0.0)
         .domain([-0.5; 3], [0.5; 3], [false; 3])
         .sphere("glass", 0.01, [0.0, 0.3, 0.0], [0.0; 3])
         .sphere("glass", 0.01, [-distance / 2.0, 0.0, 0.0], [speed, 0.0, 0.0])

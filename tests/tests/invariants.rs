@@ -67,7 +67,7 @@ impl Cluster {
             .domain([-0.05; 3], [0.05; 3], [false; 3])
             .skin(4e-6); // a thin skin: the pair list is rebuilt (and histories carried over) every ~15 steps
         for (x, y) in [(&GLASS, &GLASS), (&GLASS, &LIMESTONE), (&LIMESTONE, &LIMESTONE)] {
-            b = b.interaction(x, y, self.restitution, self.friction, self.rolling_friction);
+            b = b.interaction(x.name, y.name, self.restitution, self.friction, self.rolling_friction);
         }
         let mut ids = vec![0u64; bodies.len()];
         let mut next = 0;
@@ -240,7 +240,7 @@ fn periodic_gas_at_rest(threads: usize, law: LawSpec, batched: bool) -> Simulati
     let l = spacing * n as f64;
     let sim = SceneBuilder::new()
         .material(&GLASS)
-        .interaction(&GLASS, &GLASS, 0.6, 0.4, 0.1)
+        .interaction(GLASS.name, GLASS.name, 0.6, 0.4, 0.1)
         .law(law)
         .domain([0.0; 3], [l; 3], [true; 3])
         .threads(threads)

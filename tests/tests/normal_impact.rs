@@ -60,11 +60,11 @@ impl HeadOn {
         let (v0, v1) = (self.v_rel * m1 / (m0 + m1), -self.v_rel * m0 / (m0 + m1));
         // Onset after 5.37 steps, so that it falls inside a step.
         let gap = 5.37 * dt * self.v_rel;
-        let mut b = SceneBuilder::new().material(&self.a).interaction(&self.a, &self.a, self.restitution, 0.3, 0.0);
+        let mut b = SceneBuilder::new().material(&self.a).interaction(self.a.name, self.a.name, self.restitution, 0.3, 0.0);
         if self.b != self.a {
-            b = b.material(&self.b).interaction(&self.b, &self.b, self.restitution, 0.3, 0.0).interaction(
-                &self.a,
-                &self.b,
+            b = b.material(&self.b).interaction(self.b.name, self.b.name, self.restitution, 0.3, 0.0).interaction(
+                self.a.name,
+                self.b.name,
                 self.restitution,
                 0.3,
                 0.0,

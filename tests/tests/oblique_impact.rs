@@ -57,7 +57,7 @@ fn oblique(theta_deg: f64) -> Oblique {
     let gap = 4.41 * dt * vn;
     let mut sim = SceneBuilder::new()
         .material(&AL_OXIDE)
-        .interaction(&AL_OXIDE, &AL_OXIDE, E, MU, 0.0)
+        .interaction(AL_OXIDE.name, AL_OXIDE.name, E, MU, 0.0)
         .dt(dt)
         .max_velocity(SPEED)
         .sphere(AL_OXIDE.name, R, [-(R + gap / 2.0), 0.0, 0.0], [vn / 2.0, vt / 2.0, 0.0])
@@ -97,7 +97,7 @@ fn chung_ooi_test7_counter_spinning_spheres_do_not_slip() {
     let gap = 3.3 * dt * 2.0 * v;
     let mut sim = SceneBuilder::new()
         .material(&AL_ALLOY)
-        .interaction(&AL_ALLOY, &AL_ALLOY, 0.5, 0.4, 0.0)
+        .interaction(AL_ALLOY.name, AL_ALLOY.name, 0.5, 0.4, 0.0)
         .domain([-1.0; 3], [1.0; 3], [false; 3])
         .dt(dt)
         .sphere(AL_ALLOY.name, r, [-(r + gap / 2.0), 0.0, 0.0], [v, 0.0, 0.0])

@@ -100,16 +100,18 @@ impl Simulation {
 
     /// Sets the position of particle `id` and rebuilds the pair list.
     pub fn set_position(&mut self, id: ParticleId, x: Vec3) -> Result<(), ConfigError> {
-        if let Some(i) = self.index_of(id) {
-            self.particles.pos[i] = x;
-            let pool = self.pool.clone();
-            pool.install(|| {
-                self.rebuild(None)?;
-                self.compute_forces(false);
-                Ok::<(), ConfigError>(())
-            })?;
+        let Some(i) = self.index_of(id) else {
+            return Err(ConfigError::invalid("id", id, format!("names no particle ({} particles)", self.particles.len())));
+        };
+        if !x.iter().all(|c| c.is_finite()) {
+            return Err(ConfigError::invalid("position", format!("{:?}", crate::math::arr3(&x)), "must be finite [m]"));
         }
-        Ok(())
+        self.particles.pos[i] = x;
+        let pool = self.pool.clone();
+        pool.install(|| {
+            self.rebuild(None)?;
+            self.compute_forces(false).map_err(build::provider_error)
+        })
     }
 
     /// The contact law between particle types `a` and `b`.
@@ -148,8 +150,7 @@ impl Simulation {
         let pool = self.pool.clone();
         pool.install(|| {
             self.rebuild(None)?;
-            self.compute_forces(false);
-            Ok(())
+            self.compute_forces(false).map_err(build::provider_error)
         })
     }
 

@@ -116,7 +116,7 @@ impl Simulation {
         let pool = sim.pool.clone();
         pool.install(|| {
             sim.rebuild(None)?;
-            sim.compute_forces(false);
+            sim.compute_forces(false).map_err(provider_error)?;
             Ok::<(), ConfigError>(())
         })?;
         Ok(sim)
@@ -174,19 +174,28 @@ impl Simulation {
         self
     }
 
+    /// Refuses a step above the stable limit unless the scene allows it (then
+    /// [`warnings`](Self::warnings) says so: the library prints nothing).
     pub(super) fn check_dt(dt: f64, limit: &TimeStepLimit, allow: bool) -> Result<(), ConfigError> {
-        if dt > limit.limit() {
-            if allow {
-                eprintln!(
-                    "warning: run.dt = {dt:e} s exceeds the stable limit {:e} s ({}); running anyway as allowed",
-                    limit.limit(),
-                    limit.reason()
-                );
-            } else {
-                return Err(ConfigError::UnstableTimeStep { dt, limit: limit.limit(), reason: limit.reason() });
-            }
+        if dt > limit.limit() && !allow {
+            return Err(ConfigError::UnstableTimeStep { dt, limit: limit.limit(), reason: limit.reason() });
         }
         Ok(())
+    }
+
+    /// What the caller should tell the user about this simulation (a time step above
+    /// the stable limit that the scene allowed).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.dt > self.limit.limit() {
+            out.push(format!(
+                "run.dt = {:e} s exceeds the stable limit {:e} s ({}); running anyway as allowed",
+                self.dt,
+                self.limit.limit(),
+                self.limit.reason()
+            ));
+        }
+        out
     }
 
     /// Adds a force provider (walls, bonds). Its time-step limit is checked against
@@ -198,7 +207,11 @@ impl Simulation {
         Self::check_dt(self.dt, &self.limit, self.scene.run.allow_large_time_step)?;
         self.providers.push(provider);
         let pool = self.pool.clone();
-        pool.install(|| self.compute_forces(false));
-        Ok(())
+        pool.install(|| self.compute_forces(false)).map_err(provider_error)
     }
+}
+
+/// A provider's failure while forces are computed at set-up, as a configuration error.
+pub(super) fn provider_error(e: RunError) -> ConfigError {
+    ConfigError::invalid("force provider", "set-up", e.to_string())
 }

@@ -155,8 +155,7 @@ impl Simulation {
         self.carry_histories(&saved, &source.state, |id| origin[id as usize]);
         self.reset_pair_buffers();
         let pool = self.pool.clone();
-        pool.install(|| self.compute_forces(false));
-        Ok(())
+        pool.install(|| self.compute_forces(false)).map_err(build::provider_error)
     }
 
     /// Sizes the per-pair buffers for the current list. Pairs that carry history count

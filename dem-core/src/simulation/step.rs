@@ -55,7 +55,7 @@ impl Simulation {
     /// force but kept as it was, and marked as sticking, so that
     /// [`contacts`](Self::contacts) repeats this very evaluation. Mid-run this is not
     /// the force a step would have applied: a sliding contact gets its dashpot back.
-    pub(super) fn compute_forces(&mut self, account: bool) {
+    pub(super) fn compute_forces(&mut self, account: bool) -> Result<(), RunError> {
         let kept = self.state.clone();
         self.pair_forces(account, false, None, Springs::Hold);
         let stride = self.stride;
@@ -63,27 +63,31 @@ impl Simulation {
             self.state[k * stride..(k + 1) * stride].copy_from_slice(&kept[k * stride..(k + 1) * stride]);
             *t = STICKING;
         }
-        self.provider_forces(Springs::Hold);
+        self.provider_forces(Springs::Hold)?;
         self.gather(false);
+        Ok(())
     }
 
     /// Forces of the providers (walls, bonds), added straight onto the contact sums.
     /// The sums are lent to the providers, so `particles.force`/`torque` are empty for
     /// the duration of `add_forces` (they are incomplete then anyway).
-    pub(super) fn provider_forces(&mut self, springs: Springs) {
+    pub(super) fn provider_forces(&mut self, springs: Springs) -> Result<(), RunError> {
         if self.providers.is_empty() {
-            return;
+            return Ok(());
         }
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
         let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt, spring_dt: springs.dt(self.dt) };
+        let mut failed = Ok(());
         for prov in self.providers.iter_mut() {
-            if let Err(e) = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque) {
-                eprintln!("warning: provider {}: {e}", prov.name());
+            failed = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque);
+            if failed.is_err() {
+                break;
             }
         }
         self.particles.force = force;
         self.particles.torque = torque;
+        failed
     }
 
     /// Adds gravity to the force sums (contacts and providers); with `kick` it also
@@ -208,7 +212,7 @@ impl Simulation {
     /// second half kick, the clock and the providers' `after_step`.
     pub(super) fn finish_step(&mut self, t3: Instant) -> Result<(), RunError> {
         let dt = self.dt;
-        self.provider_forces(Springs::Advance);
+        self.provider_forces(Springs::Advance)?;
         let t4 = Instant::now();
         let bad = self.gather(true);
         let t5 = Instant::now();
