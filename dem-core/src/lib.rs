@@ -51,6 +51,7 @@ pub mod contact;
 pub mod domain;
 pub mod energy;
 pub mod error;
+pub mod impact;
 mod integrate;
 pub mod material;
 pub mod math;

@@ -96,6 +96,24 @@ impl JkrCohesion {
         (4.0 * self.e_eff * a * a * a / (3.0 * r_eff), -4.0 * (PI * self.gamma * self.e_eff).sqrt() * a.powf(1.5))
     }
 
+    /// The normal force of an attached contact at `overlap` >= delta_c on the stable
+    /// branch, repulsive positive [N]: the sum of [`force_parts`](Self::force_parts) at
+    /// the contact radius the law finds, as a hand check of the law needs it.
+    ///
+    /// ```
+    /// // Physics reference 3.1: R* = 0.5 mm, E* = 5.494505e6 Pa, gamma = 0.1 J/m^2.
+    /// let jkr = dem_jkr::JkrCohesion::new(5.494505e6, 0.1);
+    /// let r = 0.5e-3;
+    /// assert!((jkr.force_at(0.0, r) + 4.188790e-4).abs() < 1e-9);         // at touch
+    /// assert!((jkr.force_at(-6.742246e-7, r) + 4.712389e-4).abs() < 1e-9); // the minimum
+    /// assert!(jkr.force_at(1.698940e-6, r).abs() < 1e-9);                 // equilibrium
+    /// assert!((jkr.separation_overlap(r) + 1.402444e-6).abs() < 1e-12);
+    /// ```
+    pub fn force_at(&self, overlap: f64, r_eff: f64) -> f64 {
+        let (repulsive, adhesive) = self.force_parts(self.contact_radius(overlap, r_eff), r_eff);
+        repulsive + adhesive
+    }
+
     /// Contact radius on the stable branch for `overlap` >= delta_c [m], as the contact
     /// law finds it: a = (delta_u tau / c)^2.
     pub fn contact_radius(&self, overlap: f64, r_eff: f64) -> f64 {

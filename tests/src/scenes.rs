@@ -35,111 +35,12 @@ pub fn state_of(sim: &Simulation, id: u64) -> (Vec3, Vec3, Vec3) {
     (p.pos[i], p.vel[i], p.omega[i])
 }
 
-/// What happened during the impact of particles 0 and 1.
-#[derive(Clone, Debug)]
-pub struct ImpactRecord {
-    /// Steps run.
-    pub steps: u64,
-    /// Steps after which the pair was reported touching by `contacts()`.
-    pub contact_steps: u64,
-    /// Contact onset, interpolated linearly between the samples around it [s].
-    pub onset: f64,
-    /// Contact end, interpolated linearly between the samples around it [s].
-    pub end: f64,
-    /// Largest overlap r_0 + r_1 - |x_0 - x_1| sampled at the end of a step [m].
-    pub max_overlap: f64,
-    /// Largest normal force magnitude reported by `contacts()` [N].
-    pub max_normal_force: f64,
-    /// Unit normal from 1 to 0 at the largest overlap.
-    pub normal_at_max: Vec3,
-    /// Velocities of 0 and 1 before the impact.
-    pub v_before: [Vec3; 2],
-    /// Angular velocities of 0 and 1 before the impact.
-    pub w_before: [Vec3; 2],
-    /// Velocities of 0 and 1 after the impact.
-    pub v_after: [Vec3; 2],
-    /// Angular velocities of 0 and 1 after the impact.
-    pub w_after: [Vec3; 2],
-}
+pub use dem_core::impact::ImpactRecord;
 
-impl ImpactRecord {
-    /// Contact duration from the interpolated onset and end [s].
-    pub fn duration(&self) -> f64 {
-        self.end - self.onset
-    }
-
-    /// Normal coefficient of restitution -(v_rel' . n) / (v_rel . n), with n the normal at
-    /// the largest overlap.
-    pub fn restitution(&self) -> f64 {
-        let n = self.normal_at_max;
-        -(self.v_after[0] - self.v_after[1]).dot(&n) / (self.v_before[0] - self.v_before[1]).dot(&n)
-    }
-}
-
-/// Steps `sim` until particles 0 and 1 have touched and separated again, sampling
-/// the overlap every step; panics when that takes more than `max_steps`.
+/// Steps `sim` until particles 0 and 1 have touched and separated again
+/// ([`dem_core::impact::record_impact`]); panics when that fails.
 pub fn run_impact(sim: &mut Simulation, max_steps: u64) -> ImpactRecord {
-    let dt = sim.dt();
-    let r = [0u64, 1].map(|id| sim.particles().radius[sim.index_of(id).expect("particle exists")]);
-    let overlap = |sim: &Simulation| {
-        let (x0, _, _) = state_of(sim, 0);
-        let (x1, _, _) = state_of(sim, 1);
-        (r[0] + r[1] - (x0 - x1).norm(), (x0 - x1).normalize())
-    };
-    let (_, v0, w0) = state_of(sim, 0);
-    let (_, v1, w1) = state_of(sim, 1);
-    let (mut prev, _) = overlap(sim);
-    assert!(prev < 0.0, "the spheres must start apart (overlap {prev:e} m)");
-    let mut rec = ImpactRecord {
-        steps: 0,
-        contact_steps: 0,
-        onset: f64::NAN,
-        end: f64::NAN,
-        max_overlap: 0.0,
-        max_normal_force: 0.0,
-        normal_at_max: Vec3::zeros(),
-        v_before: [v0, v1],
-        w_before: [w0, w1],
-        v_after: [Vec3::zeros(); 2],
-        w_after: [Vec3::zeros(); 2],
-    };
-    let mut after = 0;
-    for k in 1..=max_steps {
-        sim.step().unwrap_or_else(|e| panic!("impact step {k}: {e}"));
-        rec.steps = k;
-        let (d, n) = overlap(sim);
-        let contacts = sim.contacts();
-        if !contacts.is_empty() {
-            rec.contact_steps += 1;
-            for c in &contacts {
-                rec.max_normal_force = rec.max_normal_force.max(c.normal_force.norm());
-            }
-        }
-        let t = k as f64 * dt;
-        if prev <= 0.0 && d > 0.0 && rec.onset.is_nan() {
-            rec.onset = t - dt * d / (d - prev);
-        }
-        if prev > 0.0 && d <= 0.0 {
-            rec.end = t - dt * d / (d - prev);
-        }
-        if d > rec.max_overlap {
-            rec.max_overlap = d;
-            rec.normal_at_max = n;
-        }
-        prev = d;
-        if !rec.end.is_nan() {
-            after += 1;
-            if after > 3 {
-                let (_, v0, w0) = state_of(sim, 0);
-                let (_, v1, w1) = state_of(sim, 1);
-                rec.v_after = [v0, v1];
-                rec.w_after = [w0, w1];
-                assert!(contacts.is_empty(), "the pair must be reported apart after separation");
-                return rec;
-            }
-        }
-    }
-    panic!("no complete impact within {max_steps} steps (onset {:e} s, max overlap {:e} m)", rec.onset, rec.max_overlap);
+    dem_core::impact::record_impact(sim, 0, 1, max_steps).unwrap_or_else(|e| panic!("impact: {e}"))
 }
 
 /// 64 glass spheres (R = 1 mm) on and above a frozen 8 x 8 layer, periodic in x and
