@@ -147,6 +147,9 @@ fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) ->
         println!("seeded from {} at step {} (stage {})", state.display(), exp.simulation().step_count(), exp.state().stage + 1);
     }
     let sim = exp.simulation();
+    for w in sim.warnings() {
+        eprintln!("warning: {w}");
+    }
     let total: u64 = exp.stages().iter().map(|s| s.steps.unwrap_or_else(|| (s.duration.unwrap_or(0.0) / sim.dt()).round() as u64)).sum();
     println!(
         "{} particles, dt = {:.3e} s (stable limit {:.3e} s: {}), stages: {}, {} threads, model {}",
