@@ -56,6 +56,7 @@ impl SceneBuilder {
                 seed: None,
                 stages: Vec::new(),
                 remove: Vec::new(),
+                factories: Vec::new(),
             },
         }
     }

@@ -65,6 +65,9 @@ impl ImpactRecord {
     }
 }
 
+/// Overlap, unit normal from b to a, and (velocity, spin) of a and b.
+type PairState = (f64, Vec3, [(Vec3, Vec3); 2]);
+
 /// Steps `sim` until particles `a` and `b` have touched and separated again (and
 /// three steps more), sampling the overlap every step. Errors: an unknown id, the two
 /// already touching, or no complete impact within `max_steps`.
@@ -75,7 +78,7 @@ pub fn record_impact(sim: &mut Simulation, a: ParticleId, b: ParticleId, max_ste
         let p = sim.particles();
         Some((p.pos[i], p.vel[i], p.omega[i], p.radius[i]))
     };
-    let pair = |sim: &Simulation| -> Result<(f64, Vec3, [(Vec3, Vec3); 2]), RunError> {
+    let pair = |sim: &Simulation| -> Result<PairState, RunError> {
         let (Some((xa, va, wa, ra)), Some((xb, vb, wb, rb))) = (state(sim, a), state(sim, b)) else {
             return Err(bad("name no particles of the simulation".into()));
         };

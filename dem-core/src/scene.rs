@@ -49,7 +49,7 @@ use crate::math::{Vec3, vec3};
 use crate::particles::{NewParticle, ParticleType};
 use crate::region::Region;
 use crate::rng::SplitMix64;
-use crate::stage::{RemoveSpec, StageSpec};
+use crate::stage::{FactorySpec, RemoveSpec, StageSpec};
 use serde::{Deserialize, Serialize};
 
 /// A complete scene.
@@ -93,11 +93,27 @@ pub struct Scene {
     /// Regions whose particles are kept; the others are removed and counted.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub remove: Vec<RemoveSpec>,
+    /// Particles inserted over time.
+    #[serde(rename = "factory", default, skip_serializing_if = "Vec::is_empty")]
+    pub factories: Vec<FactorySpec>,
 }
 
 /// The top-level keys of a scene, in the order of [`Scene`]'s fields.
-pub const SCENE_KEYS: &[&str] =
-    &["gravity", "domain", "run", "material", "particle_type", "interaction", "contact", "particles", "output", "seed", "stage", "remove"];
+pub const SCENE_KEYS: &[&str] = &[
+    "gravity",
+    "domain",
+    "run",
+    "material",
+    "particle_type",
+    "interaction",
+    "contact",
+    "particles",
+    "output",
+    "seed",
+    "stage",
+    "remove",
+    "factory",
+];
 
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
@@ -167,6 +183,11 @@ impl Scene {
         }
         for (k, r) in self.remove.iter().enumerate() {
             r.validate(&format!("remove[{k}]"), &self.stages)?;
+        }
+        for (k, f) in self.factories.iter().enumerate() {
+            f.validate(&format!("factory[{k}]"), &self.stages)?;
+            self.type_index(&format!("factory[{k}].type"), &f.kind)?;
+            f.radius.check(&format!("factory[{k}].radius"))?;
         }
         Ok(())
     }
@@ -326,7 +347,8 @@ pub enum RadiusSpec {
 }
 
 impl RadiusSpec {
-    fn check(&self, field: &str) -> Result<(), ConfigError> {
+    /// Checks the radii; `field` is the spec's path.
+    pub fn check(&self, field: &str) -> Result<(), ConfigError> {
         match *self {
             RadiusSpec::Fixed(r) => positive(field, r).map(|_| ()),
             RadiusSpec::Range([a, b]) => {
@@ -340,7 +362,8 @@ impl RadiusSpec {
         }
     }
 
-    fn sample(&self, rng: &mut SplitMix64) -> f64 {
+    /// A radius drawn from the spec.
+    pub fn sample(&self, rng: &mut SplitMix64) -> f64 {
         match *self {
             RadiusSpec::Fixed(r) => r,
             RadiusSpec::Range([a, b]) => rng.range(a, b),
@@ -355,6 +378,14 @@ impl RadiusSpec {
             RadiusSpec::Fixed(r) => c * r * r * r,
             RadiusSpec::Range([a, b]) if b > a => c * (b.powi(4) - a.powi(4)) / (4.0 * (b - a)),
             RadiusSpec::Range([a, _]) => c * a * a * a,
+        }
+    }
+
+    /// The smallest radius the spec can produce [m].
+    pub fn min(&self) -> f64 {
+        match *self {
+            RadiusSpec::Fixed(r) => r,
+            RadiusSpec::Range([a, _]) => a,
         }
     }
 
@@ -572,8 +603,8 @@ impl ParticleSource {
 }
 
 /// Random sequential addition of `count` spheres into `region` without overlap
-/// (radii from `radius`, positions uniform where a sphere fits), with a bucket grid
-/// for the overlap test. Errors name `field` when they do not fit.
+/// ([`place_random`] from a generator seeded with `seed`). Errors name `field` when
+/// they do not fit.
 fn insert_random(
     region: &Region,
     count: u64,
@@ -589,21 +620,41 @@ fn insert_random(
             format!("more than {MAX_PARTICLES_PER_SOURCE} particles from one source; lower it"),
         ));
     }
+    let placed = place_random(region, count, radius, &mut SplitMix64::new(seed), &[], 200 * count + 1000);
+    if (placed.len() as u64) < count {
+        return Err(ConfigError::invalid(field, count, format!("only {} particles fit without overlap; {fix}", placed.len())));
+    }
+    Ok(placed)
+}
+
+/// Places up to `count` spheres (radii from `radius`) uniformly where they fit wholly
+/// inside `region`, overlapping neither each other nor the `obstacles` (centre,
+/// radius), in at most `max_tries` draws; a bucket grid keeps each test local.
+pub(crate) fn place_random(
+    region: &Region,
+    count: u64,
+    radius: &RadiusSpec,
+    rng: &mut SplitMix64,
+    obstacles: &[(Vec3, f64)],
+    max_tries: u64,
+) -> Vec<(Vec3, f64)> {
     let r_max = radius.max();
     let (lo, hi) = region.bounds();
-    let h = 2.0 * r_max;
+    let near = |(x, r): &(Vec3, f64)| (0..3).all(|a| x[a] + r + r_max >= lo[a] && x[a] - r - r_max <= hi[a]);
+    let mut spheres: Vec<(Vec3, f64)> = obstacles.iter().filter(|o| near(o)).copied().collect();
+    let first_new = spheres.len();
+    let h = 2.0 * spheres.iter().map(|o| o.1).fold(r_max, f64::max);
     let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / h).ceil() as usize).max(1));
     let cell = |p: &Vec3| [0, 1, 2].map(|a| (((p[a] - lo[a]) / h).max(0.0) as usize).min(dims[a] - 1));
     let mut cells: std::collections::HashMap<[usize; 3], Vec<usize>> = std::collections::HashMap::new();
-    let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(count as usize);
-    let mut rng = SplitMix64::new(seed);
-    let (mut tries, max_tries) = (0u64, 200 * count + 1000);
-    while (placed.len() as u64) < count {
+    for (k, o) in spheres.iter().enumerate() {
+        cells.entry(cell(&o.0)).or_default().push(k);
+    }
+    let mut tries = 0u64;
+    while ((spheres.len() - first_new) as u64) < count && tries < max_tries {
         tries += 1;
-        let r = radius.sample(&mut rng);
-        let Some(p) = region.sample(r, &mut rng).filter(|_| tries <= max_tries) else {
-            return Err(ConfigError::invalid(field, count, format!("only {} particles fit without overlap; {fix}", placed.len())));
-        };
+        let r = radius.sample(rng);
+        let Some(p) = region.sample(r, rng) else { break };
         let c = cell(&p);
         let mut free = true;
         'search: for dz in -1i64..=1 {
@@ -615,7 +666,7 @@ fn insert_random(
                     }
                     if let Some(list) = cells.get(&q.map(|v| v as usize)) {
                         for &o in list {
-                            let (po, ro) = placed[o];
+                            let (po, ro) = spheres[o];
                             if (po - p).norm() < ro + r {
                                 free = false;
                                 break 'search;
@@ -626,11 +677,11 @@ fn insert_random(
             }
         }
         if free {
-            cells.entry(c).or_default().push(placed.len());
-            placed.push((p, r));
+            cells.entry(c).or_default().push(spheres.len());
+            spheres.push((p, r));
         }
     }
-    Ok(placed)
+    spheres.split_off(first_new)
 }
 
 /// Output settings.

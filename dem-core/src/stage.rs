@@ -175,3 +175,63 @@ impl RemoveSpec {
         Ok(())
     }
 }
+
+/// `[[factory]]`: particles inserted over time into a region (a pour, a hopper
+/// feed), as LIGGGHTS' `insert/rate/region` and EDEM's dynamic factories do: every
+/// `every` steps, as many particles as `rate` asks for by then are placed at random
+/// where they overlap nothing; those that find no room are tried again at the next
+/// insertion. Counted by stage in the reports.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FactorySpec {
+    /// Name, for reports.
+    pub name: String,
+    /// Particle type name.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Where particles appear (wholly inside).
+    pub region: Region,
+    /// How many particles in all.
+    pub count: u64,
+    /// Particles per second.
+    pub rate: f64,
+    /// Radius or `[min, max]` range [m].
+    pub radius: crate::scene::RadiusSpec,
+    /// Initial velocity [m/s].
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    /// Insert every this many steps.
+    #[serde(default = "default_check_every")]
+    pub every: u64,
+    /// Only during this stage (default: from the start until done).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage: Option<String>,
+}
+
+impl FactorySpec {
+    /// Checks the spec; `field` is its path in the scene.
+    pub fn validate(&self, field: &str, stages: &[StageSpec]) -> Result<(), ConfigError> {
+        self.region.validate(&format!("{field}.region"))?;
+        positive(&format!("{field}.rate"), self.rate)?;
+        if self.count > crate::scene::MAX_PARTICLES_PER_SOURCE {
+            return Err(ConfigError::invalid(format!("{field}.count"), self.count, "is more than one source may make; lower it"));
+        }
+        if self.every == 0 {
+            return Err(ConfigError::invalid(format!("{field}.every"), 0, "must be at least 1 step"));
+        }
+        if !self.velocity.iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::invalid(format!("{field}.velocity"), format!("{:?}", self.velocity), "must be finite [m/s]"));
+        }
+        if let Some(s) = &self.stage
+            && !stages.iter().any(|st| &st.name == s)
+        {
+            return Err(ConfigError::Unknown {
+                field: format!("{field}.stage"),
+                what: "stage".into(),
+                name: s.clone(),
+                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+            });
+        }
+        Ok(())
+    }
+}

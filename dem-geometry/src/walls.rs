@@ -625,7 +625,7 @@ impl Walls {
             let mut laws = Vec::new();
             let mut e_eff = Vec::new();
             for (t, ty) in scene.particle_types.iter().enumerate() {
-                if !p.kind.iter().any(|&x| x as usize == t) {
+                if !sim.type_in_use(t as u16) {
                     laws.push(None);
                     e_eff.push(f64::NAN);
                     continue;

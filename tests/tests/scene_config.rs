@@ -134,6 +134,7 @@ fn random_scene(seed: u64) -> Scene {
         seed: coin(0.5, r).then(|| r.next_u64() >> 1),
         stages: Vec::new(),
         remove: Vec::new(),
+        factories: Vec::new(),
     }
 }
 

@@ -12,6 +12,8 @@ use super::Model;
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
 use crate::output::write_atomic;
+use crate::rng::SplitMix64;
+use crate::scene::place_random;
 use crate::simulation::Simulation;
 use crate::stage::StageSpec;
 use serde::{Deserialize, Serialize};
@@ -32,6 +34,20 @@ pub struct StageReport {
     pub ended_by: String,
     /// Particles removed during it, per `[[remove]]` region (and `domain`).
     pub removed: Vec<(String, u64)>,
+    /// Particles inserted during it, per `[[factory]]`.
+    #[serde(default)]
+    pub inserted: Vec<(String, u64)>,
+}
+
+/// Where a `[[factory]]` stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FactoryState {
+    /// Particles inserted so far.
+    pub inserted: u64,
+    /// When it began inserting [s] (`None`: not yet).
+    pub started: Option<f64>,
+    /// Its random generator.
+    pub rng: SplitMix64,
 }
 
 /// Where an experiment stands: saved with every checkpoint.
@@ -51,6 +67,12 @@ pub struct ExperimentState {
     pub length: u64,
     /// Removals during the current stage, per region.
     pub removed: Vec<(String, u64)>,
+    /// Insertions during the current stage, per factory.
+    #[serde(default)]
+    pub inserted: Vec<(String, u64)>,
+    /// The factories.
+    #[serde(default)]
+    pub factories: Vec<FactoryState>,
     /// The stages done.
     pub done: Vec<StageReport>,
 }
@@ -104,7 +126,14 @@ impl Experiment {
                 output_every: None,
             });
         }
-        Ok(Experiment { model, sim, stages, state: ExperimentState::default() })
+        let factories = (0..model.scene().factories.len())
+            .map(|k| FactoryState {
+                inserted: 0,
+                started: None,
+                rng: SplitMix64::new(model.scene().derived_seed(&format!("factory[{k}]"))),
+            })
+            .collect();
+        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, ..Default::default() } })
     }
 
     /// The simulation.
@@ -184,6 +213,9 @@ impl Experiment {
                 self.sim.step_count()
             )));
         }
+        if state.factories.len() != self.state.factories.len() {
+            return Err(err(format!("holds {} factories, the model {}", state.factories.len(), self.state.factories.len())));
+        }
         if state.stage > self.stages.len() {
             return Err(err(format!("is in stage {} of a model with {} stages", state.stage + 1, self.stages.len())));
         }
@@ -251,6 +283,7 @@ impl Experiment {
                         self.count_removed(&r.name, n as u64);
                     }
                 }
+                self.run_factories(&stage.name)?;
                 progress(&self.sim, &stage.name);
                 if let Some(d) = &dir {
                     if every > 0 && self.sim.step_count().is_multiple_of(every) {
@@ -268,6 +301,7 @@ impl Experiment {
                 steps: self.sim.step_count() - self.state.start_step,
                 ended_by,
                 removed: std::mem::take(&mut self.state.removed),
+                inserted: std::mem::take(&mut self.state.inserted),
             };
             self.state.done.push(report);
             self.state.stage += 1;
@@ -316,6 +350,7 @@ impl Experiment {
         self.state.start_step = self.sim.step_count();
         self.state.started = true;
         self.state.removed.clear();
+        self.state.inserted.clear();
         Ok(())
     }
 
@@ -341,12 +376,58 @@ impl Experiment {
     }
 
     fn count_removed(&mut self, name: &str, n: u64) {
-        if n == 0 {
-            return;
+        add_count(&mut self.state.removed, name, n);
+    }
+
+    /// Lets every active `[[factory]]` insert what its rate asks for by now.
+    fn run_factories(&mut self, stage: &str) -> Result<(), RunError> {
+        let factories = self.model.scene().factories.clone();
+        for (k, f) in factories.iter().enumerate() {
+            let state = &mut self.state.factories[k];
+            if state.inserted >= f.count || f.stage.as_deref().is_some_and(|s| s != stage) {
+                continue;
+            }
+            let now = self.sim.time();
+            let started = *state.started.get_or_insert(now - self.sim.dt());
+            if !self.sim.step_count().is_multiple_of(f.every) {
+                continue;
+            }
+            let due = ((f.rate * (now - started)).floor() as u64).min(f.count);
+            if due <= state.inserted {
+                continue;
+            }
+            let want = due - state.inserted;
+            let p = self.sim.particles();
+            let obstacles: Vec<_> = p.pos.iter().copied().zip(p.radius.iter().copied()).collect();
+            let placed = place_random(&f.region, want, &f.radius, &mut state.rng, &obstacles, 50 * want + 100);
+            let kind = self.sim.scene().type_index(&format!("factory `{}`.type", f.name), &f.kind)?;
+            let new: Vec<_> = placed
+                .iter()
+                .map(|&(position, radius)| crate::particles::NewParticle {
+                    kind,
+                    position,
+                    radius,
+                    velocity: crate::math::vec3(f.velocity),
+                    angular_velocity: crate::math::Vec3::zeros(),
+                    frozen: false,
+                })
+                .collect();
+            if !new.is_empty() {
+                self.sim.insert_particles(&new)?;
+                self.state.factories[k].inserted += new.len() as u64;
+                add_count(&mut self.state.inserted, &f.name, new.len() as u64);
+            }
         }
-        match self.state.removed.iter_mut().find(|(r, _)| r == name) {
-            Some(e) => e.1 += n,
-            None => self.state.removed.push((name.to_string(), n)),
-        }
+        Ok(())
+    }
+}
+
+fn add_count(list: &mut Vec<(String, u64)>, name: &str, n: u64) {
+    if n == 0 {
+        return;
+    }
+    match list.iter_mut().find(|(r, _)| r == name) {
+        Some(e) => e.1 += n,
+        None => list.push((name.to_string(), n)),
     }
 }

@@ -53,7 +53,7 @@ mod hash;
 mod params;
 mod path;
 
-pub use experiment::{Experiment, ExperimentState, ExperimentSummary, StageReport};
+pub use experiment::{Experiment, ExperimentState, ExperimentSummary, FactoryState, StageReport};
 pub use hash::{code_version, fnv1a};
 pub use params::Param;
 pub use path::{get_path, set_path};

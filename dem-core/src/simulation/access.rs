@@ -1,6 +1,7 @@
 //! Reading the state, and changing it between steps.
 
 use super::*;
+use crate::particles::NewParticle;
 
 impl Simulation {
     /// The force providers.
@@ -284,5 +285,53 @@ impl Simulation {
             present[k as usize] = true;
         }
         present
+    }
+}
+
+impl Simulation {
+    /// Whether particle type `kind` has contact laws here: it had particles when the
+    /// simulation was built, or a `[[factory]]` inserts it.
+    pub fn type_in_use(&self, kind: u16) -> bool {
+        self.in_use.get(kind as usize).copied().unwrap_or(false)
+    }
+
+    /// Adds particles between steps (a factory's insertion): they get new ids, the
+    /// density of their type, and the pair list is rebuilt. Each must be of a type in
+    /// use ([`type_in_use`](Self::type_in_use)), finite, inside the domain, and no
+    /// smaller than the time step allows (its Rayleigh time).
+    pub fn insert_particles(&mut self, new: &[NewParticle]) -> Result<Vec<ParticleId>, ConfigError> {
+        for (k, p) in new.iter().enumerate() {
+            let field = format!("new particle {k}");
+            if !self.type_in_use(p.kind) {
+                return Err(ConfigError::invalid(
+                    format!("{field}.kind"),
+                    p.kind,
+                    "is a type without contact laws here: give it particles or a [[factory]] in the scene",
+                ));
+            }
+            if !self.domain.contains(&p.position) {
+                return Err(ConfigError::invalid(
+                    format!("{field}.position"),
+                    format!("{:?}", crate::math::arr3(&p.position)),
+                    "lies outside the domain",
+                ));
+            }
+        }
+        let mut ids = Vec::with_capacity(new.len());
+        let mut added = self.particles.clone();
+        for p in new {
+            ids.push(added.push(p, self.type_density[p.kind as usize])?);
+        }
+        self.particles = added;
+        self.index_by_id = self.particles.index_of_ids();
+        self.vel_pred.clear();
+        self.omega_pred.clear();
+        self.next_far = None;
+        let pool = self.pool.clone();
+        pool.install(|| {
+            self.rebuild(None)?;
+            self.compute_forces(false).map_err(build::provider_error)
+        })?;
+        Ok(ids)
     }
 }

@@ -18,7 +18,13 @@ impl Simulation {
         }
         let new = scene.generate_particles()?;
         let ntypes = scene.particle_types.len();
-        let present: Vec<bool> = (0..ntypes).map(|t| new.iter().any(|p| p.kind as usize == t)).collect();
+        // Types in use: those of the particles, and those factories will insert.
+        let mut factory_types = Vec::new();
+        for (k, f) in scene.factories.iter().enumerate() {
+            factory_types.push((scene.type_index(&format!("factory[{k}].type"), &f.kind)? as usize, f.radius.min()));
+        }
+        let present: Vec<bool> =
+            (0..ntypes).map(|t| new.iter().any(|p| p.kind as usize == t) || factory_types.iter().any(|f| f.0 == t)).collect();
         let (laws, law_index) = Self::build_laws(scene, registry, &present)?;
         let stride = laws.iter().map(|l| l.state_len()).max().unwrap_or(0);
         let (batch, batch_rolling) = Self::batch_plan(&laws);
@@ -26,7 +32,7 @@ impl Simulation {
         for p in &new {
             particles.push(p, materials.materials()[type_material[p.kind as usize]].density)?;
         }
-        let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
+        let r_max = particles.radius.iter().copied().chain(scene.factories.iter().map(|f| f.radius.max())).fold(0.0, f64::max);
         let reach = laws.iter().map(|l| l.reach(r_max)).fold(0.0, f64::max);
         let skin = match scene.run.skin {
             Some(s) => crate::error::positive("run.skin", s)?,
@@ -43,6 +49,11 @@ impl Simulation {
             let m = &materials.materials()[type_material[k]];
             rayleigh = rayleigh.min(rayleigh_time(particles.radius[i], m.density, m.shear(), m.poisson));
             r_min_type[k] = r_min_type[k].min(particles.radius[i]);
+        }
+        for &(k, r) in &factory_types {
+            let m = &materials.materials()[type_material[k]];
+            rayleigh = rayleigh.min(rayleigh_time(r, m.density, m.shear(), m.poisson));
+            r_min_type[k] = r_min_type[k].min(r);
         }
         let mut hertz = f64::INFINITY;
         for a in 0..ntypes {
@@ -112,6 +123,8 @@ impl Simulation {
             series: None,
             removed_count: 0,
             removed_energy: 0.0,
+            in_use: present.clone(),
+            type_density: type_material.iter().map(|&m| materials.materials()[m].density).collect(),
         };
         let pool = sim.pool.clone();
         pool.install(|| {

@@ -141,6 +141,10 @@ pub struct Simulation {
     /// Particles removed so far, and the kinetic plus potential energy they took.
     removed_count: u64,
     removed_energy: f64,
+    /// Per particle type: whether it has particles or a factory inserts some (the types
+    /// with contact laws), and its density.
+    in_use: Vec<bool>,
+    type_density: Vec<f64>,
 }
 
 /// Whether a force computation advances the contact springs by the time step.
