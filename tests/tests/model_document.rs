@@ -152,6 +152,9 @@ fn unknown_keys_are_errors_naming_key_and_file() {
     let nested = PILE.replace("start = \"lift\"", "start = \"lift\"\nspeed = 3");
     let e = Model::from_toml(&nested, &dir, &registry()).unwrap_err().to_string();
     assert!(e.contains("speed") && e.contains("line"), "{e}");
+    let quantity = PILE.replace("quantity = \"kinetic_energy\"", "quantity = \"kinetik_energy\"");
+    let e = Experiment::new(Model::from_toml(&quantity, &dir, &registry()).unwrap()).err().expect("refused").to_string();
+    assert!(e.contains("kinetik_energy") && e.contains("wall.tube.displacement_z"), "{e}");
     let stage = PILE.replace("start = \"lift\"", "start = \"lyft\"");
     let e = Model::from_toml(&stage, &dir, &registry()).unwrap_err().to_string();
     assert!(e.contains("lyft") && e.contains("fill, lift"), "{e}");

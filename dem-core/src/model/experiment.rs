@@ -126,6 +126,19 @@ impl Experiment {
                 output_every: None,
             });
         }
+        // A condition on a quantity nobody measures would only fail when first tested.
+        for st in &stages {
+            for c in &st.until {
+                if c.quantity != "stage_time" && sim.observe(&c.quantity).is_none() {
+                    return Err(ConfigError::Unknown {
+                        field: format!("stage `{}`.until.quantity", st.name),
+                        what: "quantity".into(),
+                        name: c.quantity.clone(),
+                        known: std::iter::once("stage_time".to_string()).chain(sim.observables()).collect::<Vec<_>>().join(", "),
+                    });
+                }
+            }
+        }
         let factories = (0..model.scene().factories.len())
             .map(|k| FactoryState {
                 inserted: 0,
