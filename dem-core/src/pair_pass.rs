@@ -17,7 +17,7 @@
 //! [`LANES`] at a time through [`ContactBatch`]; any other law goes through its effect
 //! list pair by pair.
 
-use crate::contact::batch::{BatchKernel, BatchParams, BatchRolling, ContactBatch, LANES, PairInput, STATE_SLOTS};
+use crate::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, PairInput, STATE_SLOTS};
 use crate::contact::{ContactKinematics, ContactLaw};
 use crate::integrate::Drift;
 use crate::math::Vec3;
@@ -607,7 +607,7 @@ impl PairContext<'_> {
         let npairs = data.touch.len();
         assert!(data.state.len() == npairs * SLOTS);
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
-        let constant_torque = self.rolling.rolling == BatchRolling::ConstantTorque;
+        let reads_inertia = self.rolling.reads_inertia();
         // Pairs within the largest reach of a law go to the kernel (0: touching pairs).
         let reach = self.reach;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
@@ -689,7 +689,7 @@ impl PairContext<'_> {
                     r_j,
                     r_eff,
                     m_eff,
-                    inv_inertia_sum: if constant_torque { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
+                    inv_inertia_sum: if reads_inertia { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
                     dv: at(p.vel, i) - at(p.vel, j),
                     w_i: at(p.omega, i),
                     w_j: at(p.omega, j),

@@ -1,21 +1,22 @@
-//! The core law (hertz + restitution + mindlin + optional rolling) evaluated for
-//! [`LANES`] contacts at once.
+//! The contact laws whose stages all have a lane form, evaluated for [`LANES`] contacts
+//! at once.
 //!
 //! The per-pair pipeline reads and writes one contact at a time through
-//! [`ContactKinematics`](super::ContactKinematics) and [`ContactLoad`](super::ContactLoad);
-//! here the same arithmetic runs over structure-of-arrays lanes without branches, so
-//! the compiler emits SIMD code (2, 4 or 8 contacts per instruction). Every operation
-//! mirrors the effect files (`normal/hertz.rs`, `damping/restitution.rs`,
-//! `tangential/mindlin.rs`, `rolling/*.rs`) in the same order, so a batch gives
-//! bit-identical forces, torques, histories and losses to
-//! [`ContactLaw::evaluate`](super::ContactLaw::evaluate) (a property test checks it).
-//! A cohesion stage batches too when its effect implements [`LaneCohesion`]: its
-//! arithmetic for one contact lives in the effect's own file, written without
-//! branches, and both its per-pair `apply` ([`apply_lane`]) and this kernel call it, so
-//! the two paths are bit-identical by construction. `dem-jkr` plugs `jkr` and `sjkr` in
-//! this way with one registration line each ([`EffectRegistry::add_batched`](super::EffectRegistry::add_batched)).
-//! The core stages (hertz, restitution, mindlin, rolling) are still restated lane-wise
-//! here; other effects (twisting, ...) always take the per-pair path.
+//! [`ContactKinematics`] and [`ContactLoad`]; here the same arithmetic runs over
+//! structure-of-arrays lanes without branches, so the compiler emits SIMD code (2, 4 or
+//! 8 contacts per instruction). No force formula lives in this file: every stage is the
+//! effect's own lane function ([`LaneEffect::lane`] for normal, damping, tangential and
+//! rolling, in the effect files; [`LaneCohesion::lane`] for cohesion, possibly in
+//! another crate), which the effect's `apply` calls too, so a batch gives bit-identical
+//! forces, torques, histories and losses to [`ContactLaw::evaluate`](super::ContactLaw::evaluate)
+//! by construction (property tests check it). This file holds the composition (normal ->
+//! damping -> cohesion -> tangential -> rolling, generic over the five stage types,
+//! [`Stages`]), the lane layout and the SIMD dispatch. The kernel is compiled for every
+//! combination of the core effects listed in `contact/mod.rs` (`lane_effects!`), with no
+//! damping or rolling stage as options, and for each cohesion effect registered with
+//! [`EffectRegistry::add_batched`](super::EffectRegistry::add_batched) (`dem-jkr` plugs
+//! `jkr` and `sjkr` in that way). Laws with other effects (twisting, ...) take the
+//! per-pair path.
 //!
 //! ```
 //! use dem_core::contact::batch::{ContactBatch, PairInput};
@@ -24,7 +25,7 @@
 //! let glass = Material::from_youngs("glass", 4.8e10, 0.2, 2800.0);
 //! let pair = PairProperties::new(&glass, &glass, &Interaction::new("glass", "glass", 0.5, 0.3, 0.01), false);
 //! let law = ContactLaw::build(&LawSpec::with_rolling("epsd2"), &pair, &EffectRegistry::with_core(), "law").unwrap();
-//! let (params, rolling) = law.batch_params().expect("the core law batches");
+//! let (params, kernel) = law.batch_params().expect("the core law batches");
 //! let r = 1e-3;
 //! let m = 2800.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
 //! let (v, w) = (Vec3::new(0.1, 0.0, -0.5), Vec3::new(0.0, 3.0, 0.0));
@@ -45,7 +46,7 @@
 //! let mut batch = ContactBatch::default();
 //! batch.set_params(0, &params);
 //! batch.set(0, &input, &[0.0; 6]);
-//! batch.evaluate(rolling, 1e-7);
+//! batch.evaluate(kernel, 1e-7);
 //! // The same contact through the per-pair pipeline.
 //! let d = input.delta;
 //! let kin = ContactKinematics::between(d, d.norm(), r, r, m / 2.0, 0.2 * m * r * r, &v, &Vec3::zeros(), &w, &Vec3::zeros(), 1e-7);
@@ -56,14 +57,19 @@
 //! assert_eq!(batch.state_out[3][0], state[3]);
 //! ```
 
-use super::{ContactKinematics, ContactLoad, EffectFactory};
+use super::lane::LANE_SLOTS;
+pub use super::lane::{LANE_PARAMS, LaneEffect, LaneLoad, LaneMode, NoStage};
+use super::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, EffectSpec, LawSpec};
+use crate::error::ConfigError;
+use crate::material::PairProperties;
 use crate::math::Vec3;
 
 /// Contacts per batch: 8 fills an AVX-512 register of `f64`, and two of AVX2.
 pub const LANES: usize = 8;
 
-/// The rolling model of a batch (the law's other stages are always hertz,
-/// restitution and mindlin).
+/// The rolling models of dem-core, for naming the kernel of a core law
+/// (hertz + restitution + mindlin + this rolling model) without building the law:
+/// `BatchKernel::from(BatchRolling::Epsd2)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BatchRolling {
     /// No rolling resistance.
@@ -75,11 +81,12 @@ pub enum BatchRolling {
 }
 
 /// Law constants a batched cohesion effect may keep per lane.
-pub const COHESION_PARAMS: usize = 4;
+pub const COHESION_PARAMS: usize = LANE_PARAMS;
 /// History slots a batched cohesion effect may keep per contact.
 pub const COHESION_SLOTS: usize = 1;
-/// History slots of a batch lane: cohesion, then the tangential spring, then the rolling
-/// spring (the order of the stages, as in the law's flat history).
+/// History slots of a batch lane, in the order of the stages (as in the law's flat
+/// history): for the core effects, the cohesion effect's, then the tangential spring,
+/// then the rolling spring.
 pub const STATE_SLOTS: usize = COHESION_SLOTS + 6;
 
 /// What a cohesion effect reads of one contact's geometry (as in
@@ -199,22 +206,218 @@ impl LaneCohesion for NoCohesion {
     fn lane(_: &[f64; COHESION_PARAMS], _: &LaneGeometry, _: f64, _: &mut [f64; COHESION_SLOTS], _: &mut NormalLane) {}
 }
 
-type KernelFn = fn(&mut ContactBatch, f64, f64);
+/// A core stage of a batch kernel: an effect with a lane form, or [`NoStage`] where the
+/// law leaves a stage out. Implemented for every [`LaneEffect`] that is an
+/// [`EffectFactory`].
+pub trait LaneStage: LaneEffect {
+    /// The effect's keyword ("none" for [`NoStage`]).
+    const NAME: &'static str;
+    /// The lane constants of the effect `spec` builds for `pair`.
+    fn stage_params(spec: Option<&EffectSpec>, pair: &PairProperties) -> Result<[f64; LANE_PARAMS], ConfigError>;
+}
 
-/// The batch kernel of one cohesion effect, compiled for each rolling model (made by
-/// [`CohesionKernel::of`], in the crate that defines the effect).
+impl<E: LaneEffect + EffectFactory> LaneStage for E {
+    const NAME: &'static str = E::KEYWORD;
+    fn stage_params(spec: Option<&EffectSpec>, pair: &PairProperties) -> Result<[f64; LANE_PARAMS], ConfigError> {
+        let table = spec.map(|s| s.params.clone()).unwrap_or_default();
+        let p: E::Params = toml::Value::Table(table).try_into().map_err(|e| ConfigError::Parse(e.to_string()))?;
+        Ok(E::build(p, pair)?.lane_params())
+    }
+}
+
+impl LaneStage for NoStage {
+    const NAME: &'static str = "none";
+    fn stage_params(_: Option<&EffectSpec>, _: &PairProperties) -> Result<[f64; LANE_PARAMS], ConfigError> {
+        Ok([0.0; LANE_PARAMS])
+    }
+}
+
+/// The five stages of a batch kernel, in pipeline order; implemented for the tuple
+/// `(normal, damping, cohesion, tangential, rolling)`.
+pub trait Stages: 'static {
+    /// The normal stage.
+    type Normal: LaneStage;
+    /// The damping stage.
+    type Damping: LaneStage;
+    /// The cohesion stage.
+    type Cohesion: LaneCohesion;
+    /// The tangential stage.
+    type Tangential: LaneStage;
+    /// The rolling stage.
+    type Rolling: LaneStage;
+}
+
+impl<N: LaneStage, D: LaneStage, C: LaneCohesion, T: LaneStage, R: LaneStage> Stages for (N, D, C, T, R) {
+    type Normal = N;
+    type Damping = D;
+    type Cohesion = C;
+    type Tangential = T;
+    type Rolling = R;
+}
+
+/// Where each stage's history starts in a contact's (normal, damping, cohesion,
+/// tangential, rolling), and the total.
+#[inline(always)]
+fn offsets<S: Stages>() -> [usize; 6] {
+    let d = <S::Normal as LaneEffect>::SLOTS;
+    let c = d + <S::Damping as LaneEffect>::SLOTS;
+    let t = c + <S::Cohesion as LaneCohesion>::SLOTS;
+    let r = t + <S::Tangential as LaneEffect>::SLOTS;
+    [0, d, c, t, r, r + <S::Rolling as LaneEffect>::SLOTS]
+}
+
+/// Index of each stage's constants in [`BatchParams::stages`].
+const NORMAL: usize = 0;
+const DAMPING: usize = 1;
+/// Index of the cohesion stage's constants in [`BatchParams::stages`].
+pub const COHESION: usize = 2;
+const TANGENTIAL: usize = 3;
+const ROLLING: usize = 4;
+
+type KernelFn = fn(&mut ContactBatch, f64, f64);
+type ReleasedFn = fn(&ContactBatch, usize, f64) -> f64;
+type ParamsFn = fn(&LawSpec, &PairProperties) -> Result<BatchParams, ConfigError>;
+
+/// The compiled kernel of one combination of stages.
+#[derive(Clone, Copy)]
+pub struct KernelFns {
+    names: [&'static str; 4],
+    slots: usize,
+    reads_inertia: bool,
+    run: KernelFn,
+    released: ReleasedFn,
+    params: ParamsFn,
+}
+
+impl KernelFns {
+    /// The kernel of stages `S`.
+    pub fn of<S: Stages>() -> Self {
+        let slots = offsets::<S>()[5];
+        assert!(
+            <S::Normal as LaneEffect>::SLOTS <= LANE_SLOTS
+                && <S::Damping as LaneEffect>::SLOTS <= LANE_SLOTS
+                && <S::Tangential as LaneEffect>::SLOTS <= LANE_SLOTS
+                && <S::Rolling as LaneEffect>::SLOTS <= LANE_SLOTS
+                && <S::Cohesion as LaneCohesion>::SLOTS <= COHESION_SLOTS
+                && slots <= STATE_SLOTS,
+            "the stages keep more history than a batch lane holds"
+        );
+        KernelFns {
+            names: [<S::Normal>::NAME, <S::Damping>::NAME, <S::Tangential>::NAME, <S::Rolling>::NAME],
+            slots,
+            reads_inertia: <S::Normal>::READS_INERTIA
+                || <S::Damping>::READS_INERTIA
+                || <S::Tangential>::READS_INERTIA
+                || <S::Rolling>::READS_INERTIA,
+            run: dispatch::<S>,
+            released: released::<S>,
+            params: params::<S>,
+        }
+    }
+}
+
+/// The keywords of a law's core stages, as the kernel table is searched with them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StageNames<'a> {
+    /// The normal effect.
+    pub normal: Option<&'a str>,
+    /// The damping effect.
+    pub damping: Option<&'a str>,
+    /// The tangential effect.
+    pub tangential: Option<&'a str>,
+    /// The rolling effect.
+    pub rolling: Option<&'a str>,
+}
+
+impl<'a> StageNames<'a> {
+    /// The core stages of `spec`.
+    pub fn of(spec: &'a LawSpec) -> Self {
+        let name = |s: &'a Option<EffectSpec>| s.as_ref().map(|s| s.model.as_str());
+        StageNames {
+            normal: name(&spec.normal),
+            damping: name(&spec.damping),
+            tangential: name(&spec.tangential),
+            rolling: name(&spec.rolling),
+        }
+    }
+}
+
+/// Generates, from the lists of core effects with a lane form, their registration
+/// (`add_lane_effects`) and the search of the kernel for a law (`select_kernel`), which
+/// instantiates the kernel for every combination: one normal and one tangential effect
+/// of the lists, a damping and a rolling effect of the lists or none. Invoked once, in
+/// `contact/mod.rs`.
+macro_rules! lane_effects {
+    (
+        normal: [$($n:ty),* $(,)?],
+        damping: [$($d:ty),* $(,)?],
+        tangential: [$($t:ty),* $(,)?],
+        rolling: [$($r:ty),* $(,)?] $(,)?
+    ) => {
+        /// Registers the core effects that have a lane form.
+        fn add_lane_effects(r: &mut $crate::contact::EffectRegistry) {
+            $(r.add::<$n>();)*
+            $(r.add::<$d>();)*
+            $(r.add::<$t>();)*
+            $(r.add::<$r>();)*
+        }
+
+        /// The kernel of the law whose core stages are named `names`, with cohesion
+        /// effect `C`; `None` where a stage names an effect without a lane form.
+        pub(crate) fn select_kernel<C: $crate::contact::batch::LaneCohesion>(
+            names: &$crate::contact::batch::StageNames,
+        ) -> Option<$crate::contact::batch::KernelFns> {
+            use $crate::contact::EffectFactory;
+            use $crate::contact::batch::{KernelFns, LaneCohesion, LaneStage, NoStage, StageNames};
+            fn normal<C: LaneCohesion>(s: &StageNames) -> Option<KernelFns> {
+                $(if s.normal == Some(<$n as EffectFactory>::KEYWORD) {
+                    return damping::<C, $n>(s);
+                })*
+                None
+            }
+            fn damping<C: LaneCohesion, N: LaneStage>(s: &StageNames) -> Option<KernelFns> {
+                if s.damping.is_none() {
+                    return tangential::<C, N, NoStage>(s);
+                }
+                $(if s.damping == Some(<$d as EffectFactory>::KEYWORD) {
+                    return tangential::<C, N, $d>(s);
+                })*
+                None
+            }
+            fn tangential<C: LaneCohesion, N: LaneStage, D: LaneStage>(s: &StageNames) -> Option<KernelFns> {
+                $(if s.tangential == Some(<$t as EffectFactory>::KEYWORD) {
+                    return rolling::<C, N, D, $t>(s);
+                })*
+                None
+            }
+            fn rolling<C: LaneCohesion, N: LaneStage, D: LaneStage, T: LaneStage>(s: &StageNames) -> Option<KernelFns> {
+                if s.rolling.is_none() {
+                    return Some(KernelFns::of::<(N, D, C, T, NoStage)>());
+                }
+                $(if s.rolling == Some(<$r as EffectFactory>::KEYWORD) {
+                    return Some(KernelFns::of::<(N, D, C, T, $r)>());
+                })*
+                None
+            }
+            normal::<C>(names)
+        }
+    };
+}
+pub(crate) use lane_effects;
+
+/// The batch kernel of one cohesion effect, compiled for every combination of the core
+/// effects (made by [`CohesionKernel::of`], in the crate that defines the effect).
 #[derive(Clone, Copy)]
 pub struct CohesionKernel {
     keyword: &'static str,
-    slots: usize,
-    run: [KernelFn; 3],
+    select: fn(&StageNames) -> Option<KernelFns>,
 }
 
 impl CohesionKernel {
     /// The kernel with cohesion effect `C`.
     pub fn of<C: LaneCohesion + EffectFactory>() -> Self {
         assert!(C::SLOTS <= COHESION_SLOTS, "`{}` keeps more history than a batch lane holds", C::KEYWORD);
-        CohesionKernel { keyword: C::KEYWORD, slots: C::SLOTS, run: [dispatch::<C, 0>, dispatch::<C, 1>, dispatch::<C, 2>] }
+        CohesionKernel { keyword: C::KEYWORD, select: super::select_kernel::<C> }
     }
 
     /// The effect's keyword.
@@ -236,54 +439,108 @@ impl std::fmt::Debug for CohesionKernel {
     }
 }
 
-/// Which kernel a batched law runs: its rolling model and, if any, its cohesion effect
-/// (the other stages are always hertz, restitution and mindlin). A simulation batches
-/// the laws of one kernel.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Which kernel a batched law runs: its core effects (normal, damping, tangential,
+/// rolling) and, if any, its cohesion effect. A simulation batches the laws of one
+/// kernel.
+#[derive(Clone, Copy)]
 pub struct BatchKernel {
-    /// The rolling model.
-    pub rolling: BatchRolling,
     /// The cohesion effect.
     pub cohesion: Option<CohesionKernel>,
-}
-
-impl From<BatchRolling> for BatchKernel {
-    fn from(rolling: BatchRolling) -> Self {
-        BatchKernel { rolling, cohesion: None }
-    }
+    fns: KernelFns,
 }
 
 impl BatchKernel {
-    /// History slots per contact (cohesion, tangential, rolling).
-    pub fn slots(&self) -> usize {
-        self.tangential_offset() + if self.rolling == BatchRolling::Epsd2 { 6 } else { 3 }
+    /// The kernel of a law with core stages `names` and cohesion effect `cohesion`, when
+    /// every one has a lane form.
+    pub fn select(names: &StageNames, cohesion: Option<CohesionKernel>) -> Option<Self> {
+        let fns = match cohesion {
+            Some(c) => (c.select)(names)?,
+            None => super::select_kernel::<NoCohesion>(names)?,
+        };
+        Some(BatchKernel { cohesion, fns })
     }
 
-    /// Where the tangential spring starts in a contact's history.
-    fn tangential_offset(&self) -> usize {
-        self.cohesion.map_or(0, |c| c.slots)
+    /// History slots per contact (all stages).
+    pub fn slots(&self) -> usize {
+        self.fns.slots
+    }
+
+    /// Whether a lane reads [`PairInput::inv_inertia_sum`].
+    pub fn reads_inertia(&self) -> bool {
+        self.fns.reads_inertia
+    }
+
+    /// The keywords of the normal, damping, tangential and rolling effects ("none" for
+    /// a stage the law leaves out).
+    pub fn keywords(&self) -> [&'static str; 4] {
+        self.fns.names
+    }
+
+    /// The lane constants of the law `spec` for `pair`, but for the cohesion stage's
+    /// (the cohesion effect's [`LaneCohesion::lane_params`], set with
+    /// [`BatchParams::with_cohesion`]). The law must have been built from `spec` (so it
+    /// is valid).
+    pub fn params(&self, spec: &LawSpec, pair: &PairProperties) -> Result<BatchParams, ConfigError> {
+        (self.fns.params)(spec, pair)
     }
 }
 
-/// The constants of one contact law, as a batch lane needs them.
+impl From<BatchRolling> for BatchKernel {
+    /// The core law hertz + restitution + mindlin with `rolling`.
+    fn from(rolling: BatchRolling) -> Self {
+        let rolling = match rolling {
+            BatchRolling::None => None,
+            BatchRolling::ConstantTorque => Some(super::rolling::constant_torque::ConstantTorqueRolling::KEYWORD),
+            BatchRolling::Epsd2 => Some(super::rolling::epsd2::Epsd2Rolling::KEYWORD),
+        };
+        let names = StageNames {
+            normal: Some(super::normal::hertz::HertzNormal::KEYWORD),
+            damping: Some(super::damping::restitution::RestitutionDamping::KEYWORD),
+            tangential: Some(super::tangential::mindlin::MindlinTangential::KEYWORD),
+            rolling,
+        };
+        BatchKernel::select(&names, None).expect("the core laws batch")
+    }
+}
+
+impl PartialEq for BatchKernel {
+    /// Kernels of the same effects are the same kernel.
+    fn eq(&self, other: &Self) -> bool {
+        self.fns.names == other.fns.names && self.cohesion == other.cohesion
+    }
+}
+
+impl std::fmt::Debug for BatchKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [n, d, t, r] = self.fns.names;
+        let c = self.cohesion.map_or("none", |c| c.keyword);
+        write!(f, "BatchKernel({n}, {d}, {c}, {t}, {r})")
+    }
+}
+
+/// The constants of one contact law, as a batch lane needs them: each stage's
+/// [`LaneEffect::lane_params`] (or [`LaneCohesion::lane_params`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BatchParams {
-    /// E* [Pa].
-    pub e_eff: f64,
-    /// Normal dashpot prefactor 2 sqrt(5/6) |beta|.
-    pub damping_prefactor: f64,
-    /// Clip the normal force at zero (restitution `limit_force`).
-    pub limit_force: bool,
-    /// G* [Pa].
-    pub g_eff: f64,
-    /// Static friction coefficient.
-    pub friction: f64,
-    /// Tangential dashpot prefactor (0 without tangential damping).
-    pub tangential_prefactor: f64,
-    /// Rolling friction coefficient.
-    pub rolling_friction: f64,
-    /// The cohesion effect's constants ([`LaneCohesion::lane_params`]).
-    pub cohesion: [f64; COHESION_PARAMS],
+    /// By stage: normal, damping, cohesion, tangential, rolling.
+    pub stages: [[f64; LANE_PARAMS]; 5],
+}
+
+impl BatchParams {
+    /// These constants with the cohesion stage's `p`.
+    pub fn with_cohesion(mut self, p: [f64; COHESION_PARAMS]) -> Self {
+        self.stages[COHESION] = p;
+        self
+    }
+}
+
+fn params<S: Stages>(spec: &LawSpec, pair: &PairProperties) -> Result<BatchParams, ConfigError> {
+    let mut stages = [[0.0; LANE_PARAMS]; 5];
+    stages[NORMAL] = S::Normal::stage_params(spec.normal.as_ref(), pair)?;
+    stages[DAMPING] = S::Damping::stage_params(spec.damping.as_ref(), pair)?;
+    stages[TANGENTIAL] = S::Tangential::stage_params(spec.tangential.as_ref(), pair)?;
+    stages[ROLLING] = S::Rolling::stage_params(spec.rolling.as_ref(), pair)?;
+    Ok(BatchParams { stages })
 }
 
 /// What one lane of a batch reads for a particle pair (i, j).
@@ -336,24 +593,18 @@ pub struct ContactBatch {
     dv_pred: Lanes3,
     w_i_pred: Lanes3,
     w_j_pred: Lanes3,
-    e_eff: Lanes,
-    damping_prefactor: Lanes,
-    limit_force: [bool; LANES],
-    g_eff: Lanes,
-    friction: Lanes,
-    tangential_prefactor: Lanes,
-    rolling_friction: Lanes,
-    cohesion: [Lanes; COHESION_PARAMS],
+    /// Each stage's constants ([`BatchParams::stages`]).
+    params: [[Lanes; LANE_PARAMS]; 5],
     /// [`LaneCohesion::prepare`] of each lane.
     aux: Lanes,
-    /// Contact history before the step, in the law's order: the cohesion effect's slots
-    /// (none without one), the tangential spring (3) and, for `epsd2`, the rolling
-    /// spring (3).
+    /// Contact history before the step, in the law's order (each stage's slots, in
+    /// stage order: for the core effects, the cohesion effect's, the tangential spring
+    /// (3) and, for `epsd2`, the rolling spring (3)).
     pub state: [Lanes; STATE_SLOTS],
     /// The history after the step (same slots; the input is left as it was).
     pub state_out: [Lanes; STATE_SLOTS],
-    /// Whether the lane is in contact (Hertz overlap > 0). Inactive lanes have their
-    /// history zeroed and no force.
+    /// Whether the lane is in contact. Inactive lanes have their history zeroed and no
+    /// force.
     pub active: [bool; LANES],
     /// Whether the lane's tangential force sits on the Coulomb cap
     /// ([`ContactLoad::sliding`](crate::contact::ContactLoad::sliding)).
@@ -377,15 +628,10 @@ impl ContactBatch {
     /// Sets the law constants of lane `l` (they stay until set again).
     #[inline(always)]
     pub fn set_params(&mut self, l: usize, q: &BatchParams) {
-        self.e_eff[l] = q.e_eff;
-        self.damping_prefactor[l] = q.damping_prefactor;
-        self.limit_force[l] = q.limit_force;
-        self.g_eff[l] = q.g_eff;
-        self.friction[l] = q.friction;
-        self.tangential_prefactor[l] = q.tangential_prefactor;
-        self.rolling_friction[l] = q.rolling_friction;
-        for (c, &v) in q.cohesion.iter().enumerate() {
-            self.cohesion[c][l] = v;
+        for (lanes, p) in self.params.iter_mut().zip(&q.stages) {
+            for (c, &v) in p.iter().enumerate() {
+                lanes[c][l] = v;
+            }
         }
     }
 
@@ -428,27 +674,11 @@ impl ContactBatch {
     }
 
     /// The energy the springs of lane `l` held at the last step, lost when its contact
-    /// ended (an inactive lane drops its history): the inactive branches of the effects
-    /// themselves (`mindlin.rs`, `epsd2.rs`), on the lane's kinematics. Rare, so kept out
-    /// of the kernel.
+    /// ended (an inactive lane drops its history): the damping, tangential and rolling
+    /// effects' own `apply` on a contact that ended, with the lane's kinematics. Rare, so
+    /// kept out of the kernel.
     pub fn released_energy(&self, l: usize, kernel: impl Into<BatchKernel>, dt: f64) -> f64 {
-        let kernel = kernel.into();
-        let t0 = kernel.tangential_offset();
-        use crate::contact::ContactEffect;
-        use crate::contact::rolling::epsd2::Epsd2Rolling;
-        use crate::contact::tangential::mindlin::MindlinTangential;
-        let v = |a: &Lanes3| Vec3::new(a[0][l], a[1][l], a[2][l]);
-        let delta = v(&self.delta);
-        let (dv, w_i, w_j) = (v(&self.dv), v(&self.w_i), v(&self.w_j));
-        // Only the geometry and the half-step velocities matter to a contact that ended.
-        let kin = ContactKinematics::between(delta, delta.norm(), self.r_i[l], self.r_j[l], 1.0, 1.0, &dv, &Vec3::zeros(), &w_i, &w_j, dt);
-        let mut state: [f64; 6] = std::array::from_fn(|c| self.state[(t0 + c).min(STATE_SLOTS - 1)][l]);
-        let mut load = ContactLoad::default();
-        MindlinTangential { g_eff: self.g_eff[l], friction: 0.0, prefactor: 0.0 }.apply(&kin, &mut state[..3], &mut load);
-        if kernel.rolling == BatchRolling::Epsd2 {
-            Epsd2Rolling { rolling_friction: 0.0 }.apply(&kin, &mut state[3..], &mut load);
-        }
-        load.friction_loss
+        (kernel.into().fns.released)(self, l, dt)
     }
 
     /// The tangential force of lane `l` [N].
@@ -482,26 +712,19 @@ impl ContactBatch {
     /// instead of `dt` ([`ContactKinematics::spring_dt`](crate::contact::ContactKinematics::spring_dt)).
     #[inline]
     pub fn evaluate_springs(&mut self, kernel: impl Into<BatchKernel>, dt: f64, spring_dt: f64) {
-        let kernel = kernel.into();
-        match kernel.cohesion {
-            Some(c) => (c.run[kernel.rolling as usize])(self, dt, spring_dt),
-            None => match kernel.rolling {
-                BatchRolling::None => dispatch::<NoCohesion, 0>(self, dt, spring_dt),
-                BatchRolling::ConstantTorque => dispatch::<NoCohesion, 1>(self, dt, spring_dt),
-                BatchRolling::Epsd2 => dispatch::<NoCohesion, 2>(self, dt, spring_dt),
-            },
-        }
+        (kernel.into().fns.run)(self, dt, spring_dt);
     }
 
-    /// [`LaneCohesion::prepare`] of every lane, one at a time (rarely more than a test).
+    /// [`LaneCohesion::prepare`] of every lane, one at a time (rarely more than a test);
+    /// the cohesion history starts at slot `c0`.
     #[inline(always)]
-    fn prepare<C: LaneCohesion>(&mut self) {
+    fn prepare<C: LaneCohesion>(&mut self, c0: usize) {
         if !C::PREPARES {
             return;
         }
         for l in 0..LANES {
-            let p: [f64; COHESION_PARAMS] = std::array::from_fn(|c| self.cohesion[c][l]);
-            let s: [f64; COHESION_SLOTS] = std::array::from_fn(|c| self.state[c][l]);
+            let p = self.param(COHESION, l);
+            let s = self.history::<COHESION_SLOTS>(c0, C::SLOTS, l);
             let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
             let rs = self.r_i[l] + self.r_j[l];
             // Overlap >= 0 (rs - sqrt(d2) >= 0) implies this, whatever the rounding.
@@ -510,7 +733,73 @@ impl ContactBatch {
         }
     }
 
-    /// The kernel. `ROLL`: 0 none, 1 constant torque, 2 EPSD2.
+    /// The constants of stage `stage` in lane `l`.
+    #[inline(always)]
+    fn param(&self, stage: usize, l: usize) -> [f64; LANE_PARAMS] {
+        std::array::from_fn(|c| self.params[stage][c][l])
+    }
+
+    /// `len` history slots from slot `off` of lane `l` (zeros after them).
+    #[inline(always)]
+    fn history<const M: usize>(&self, off: usize, len: usize, l: usize) -> [f64; M] {
+        std::array::from_fn(|c| if c < len { self.state[(off + c).min(STATE_SLOTS - 1)][l] } else { 0.0 })
+    }
+
+    /// Stores `len` history slots from slot `off` of lane `l`, zeroed if the contact
+    /// is not active (`law.rs`: the history of a contact that ended is dropped).
+    #[inline(always)]
+    fn store_history(&mut self, off: usize, len: usize, l: usize, s: &[f64], active: bool) {
+        for (c, &x) in s.iter().enumerate().take(len) {
+            self.state_out[(off + c).min(STATE_SLOTS - 1)][l] = if active { x } else { 0.0 };
+        }
+    }
+
+    /// The kinematics of lane `l` (`kinematics.rs`: `ContactKinematics::between` and
+    /// `with_prediction`, the same operations in the same order).
+    #[inline(always)]
+    fn kinematics(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
+        let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
+        let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+        let (r_i, r_j) = (self.r_i[l], self.r_j[l]);
+        let inv_dist = 1.0 / dist;
+        let (nx, ny, nz) = (dx * inv_dist, dy * inv_dist, dz * inv_dist);
+        let overlap = r_i + r_j - dist;
+        let lever_i = r_i - 0.5 * overlap;
+        let lever_j = r_j - 0.5 * overlap;
+        let rel = |dv: &Lanes3, wi: &Lanes3, wj: &Lanes3| {
+            let ax = wi[0][l] * lever_i + wj[0][l] * lever_j;
+            let ay = wi[1][l] * lever_i + wj[1][l] * lever_j;
+            let az = wi[2][l] * lever_i + wj[2][l] * lever_j;
+            let vx = dv[0][l] - (ay * nz - az * ny);
+            let vy = dv[1][l] - (az * nx - ax * nz);
+            let vz = dv[2][l] - (ax * ny - ay * nx);
+            let vn = vx * nx + vy * ny + vz * nz;
+            (vn, Vec3::new(vx - nx * vn, vy - ny * vn, vz - nz * vn))
+        };
+        let (v_n, v_t) = rel(&self.dv, &self.w_i, &self.w_j);
+        let (v_n_pred, v_t_pred) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred);
+        let diff = |a: &Lanes3, b: &Lanes3| Vec3::new(a[0][l] - b[0][l], a[1][l] - b[1][l], a[2][l] - b[2][l]);
+        ContactKinematics {
+            normal: Vec3::new(nx, ny, nz),
+            overlap,
+            r_eff: self.r_eff[l],
+            m_eff: self.m_eff[l],
+            // Computed only where a stage reads it (`LaneEffect::READS_INERTIA`).
+            i_eff: 1.0 / self.inv_inertia_sum[l],
+            lever_i,
+            lever_j,
+            v_n,
+            v_t,
+            omega_rel: diff(&self.w_i, &self.w_j),
+            v_n_pred,
+            v_t_pred,
+            omega_rel_pred: diff(&self.w_i_pred, &self.w_j_pred),
+            dt,
+            spring_dt,
+        }
+    }
+
+    /// The kernel of stages `S`.
     ///
     /// Sliding is rare where the kernel matters (packed beds: 0.15 % of the contacts of
     /// the settled bed, 1 % of its batches), so a first pass leaves the Coulomb branch
@@ -518,235 +807,109 @@ impl ContactBatch {
     /// is the batch evaluated again, in full (the input history is never overwritten).
     /// Lanes that do not slide get the same bits either way.
     #[inline(always)]
-    fn run<C: LaneCohesion, const ROLL: u8>(&mut self, dt: f64, spring_dt: f64) {
-        if self.lanes::<C, ROLL, false>(dt, spring_dt) {
-            self.lanes::<C, ROLL, true>(dt, spring_dt);
+    fn run<S: Stages>(&mut self, dt: f64, spring_dt: f64) {
+        if self.lanes::<S, false>(dt, spring_dt) {
+            self.lanes::<S, true>(dt, spring_dt);
         }
     }
 
-    /// One pass over the lanes; `SLIDE`: whether the Coulomb branch is evaluated (without
-    /// it, sliding lanes get wrong results). Returns whether any lane slides. Comments
-    /// name the effect file each block mirrors.
+    /// One pass over the lanes: kinematics, then each stage's lane function in stage
+    /// order; `COULOMB`: whether the Coulomb branch is evaluated
+    /// ([`LaneMode::coulomb`]). Returns whether any lane slides.
     #[inline(always)]
-    fn lanes<C: LaneCohesion, const ROLL: u8, const SLIDE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+    fn lanes<S: Stages, const COULOMB: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+        type C<S> = <S as Stages>::Cohesion;
+        let mode = LaneMode { coulomb: COULOMB, held_apart: C::<S>::HOLDS_APART };
+        let [n0, d0, c0, t0, r0, _] = offsets::<S>();
+        let (ns, ds, cs, ts, rs) = (
+            <S::Normal as LaneEffect>::SLOTS,
+            <S::Damping as LaneEffect>::SLOTS,
+            C::<S>::SLOTS,
+            <S::Tangential as LaneEffect>::SLOTS,
+            <S::Rolling as LaneEffect>::SLOTS,
+        );
         let mut any_sliding = false;
-        // Where the tangential spring starts in the history.
-        let t0 = C::SLOTS;
         for l in 0..LANES {
-            // kinematics.rs: ContactKinematics::between + with_prediction.
-            let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
-            let dist = (dx * dx + dy * dy + dz * dz).sqrt();
-            let (r_i, r_j) = (self.r_i[l], self.r_j[l]);
-            let inv_dist = 1.0 / dist;
-            let (nx, ny, nz) = (dx * inv_dist, dy * inv_dist, dz * inv_dist);
-            let overlap = r_i + r_j - dist;
-            let lever_i = r_i - 0.5 * overlap;
-            let lever_j = r_j - 0.5 * overlap;
-            let rel = |dv: &Lanes3, wi: &Lanes3, wj: &Lanes3| {
-                let ax = wi[0][l] * lever_i + wj[0][l] * lever_j;
-                let ay = wi[1][l] * lever_i + wj[1][l] * lever_j;
-                let az = wi[2][l] * lever_i + wj[2][l] * lever_j;
-                let vx = dv[0][l] - (ay * nz - az * ny);
-                let vy = dv[1][l] - (az * nx - ax * nz);
-                let vz = dv[2][l] - (ax * ny - ay * nx);
-                let vn = vx * nx + vy * ny + vz * nz;
-                (vn, vx - nx * vn, vy - ny * vn, vz - nz * vn)
+            let k = self.kinematics(l, dt, spring_dt);
+            let mut load = LaneLoad::default();
+            let mut normal = self.history::<LANE_SLOTS>(n0, ns, l);
+            S::Normal::from_lane_params(&self.param(NORMAL, l)).lane(&k, &mut normal, &mut load, mode);
+            let mut damping = self.history::<LANE_SLOTS>(d0, ds, l);
+            S::Damping::from_lane_params(&self.param(DAMPING, l)).lane(&k, &mut damping, &mut load, mode);
+            let mut cohesion = self.history::<COHESION_SLOTS>(c0, cs, l);
+            let geometry = LaneGeometry { overlap: k.overlap, r_eff: k.r_eff, lever_i: k.lever_i, lever_j: k.lever_j };
+            let mut n = NormalLane {
+                active: load.active,
+                normal_elastic: load.normal_elastic,
+                normal_damping: load.normal_damping,
+                normal_cohesion: load.normal_cohesion,
+                has_friction_load: load.has_friction_load,
+                friction_load: load.friction_load,
             };
-            let (v_n, vtx, vty, vtz) = rel(&self.dv, &self.w_i, &self.w_j);
-            let (v_n_pred, vpx, vpy, vpz) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred);
-            let (r_eff, m_eff) = (self.r_eff[l], self.m_eff[l]);
-
-            // normal/hertz.rs
-            let touching = overlap > 0.0;
-            // With a cohesion effect that holds contacts apart, the lanes that do not touch
-            // need Hertz's and the damping's values exactly (zero); otherwise they are
-            // inactive and their results ignored.
-            let root = if C::HOLDS_APART { (r_eff * overlap.max(0.0)).sqrt() } else { (r_eff * overlap).sqrt() };
-            let e_eff = self.e_eff[l];
-            let normal_elastic = 4.0 / 3.0 * e_eff * root * overlap;
-            let normal_stiffness = 2.0 * e_eff * root;
-
-            // damping/restitution.rs
-            let c = self.damping_prefactor[l] * (normal_stiffness * m_eff).sqrt();
-            let fd = -c * v_n_pred;
-            let normal_damping = if self.limit_force[l] && normal_elastic + fd < 0.0 { -normal_elastic } else { fd };
-            let damping_loss = 0.0 - normal_damping * v_n_pred * dt;
-            let apart = C::HOLDS_APART && !touching;
-            let (normal_elastic, normal_damping, mut damping_loss) =
-                if apart { (0.0, 0.0, 0.0) } else { (normal_elastic, normal_damping, damping_loss) };
-
-            // The cohesion effect's own lane arithmetic (`LaneCohesion::lane`).
-            let mut load = NormalLane { active: touching, normal_elastic, normal_damping, ..NormalLane::default() };
-            let mut cstate = [0.0; COHESION_SLOTS];
-            for (c, s) in cstate.iter_mut().enumerate().take(C::SLOTS) {
-                *s = self.state[c][l];
-            }
-            let p: [f64; COHESION_PARAMS] = std::array::from_fn(|c| self.cohesion[c][l]);
-            let geometry = LaneGeometry { overlap, r_eff, lever_i, lever_j };
-            C::lane(&p, &geometry, self.aux[l], &mut cstate, &mut load);
-            let NormalLane { active, normal_elastic, .. } = load;
-            let normal_force = load.normal_elastic + load.normal_damping + load.normal_cohesion;
-            let friction_load = if load.has_friction_load { load.friction_load } else { normal_force.abs() };
-
-            // tangential/mindlin.rs
-            let (sx, sy, sz) = in_tangent_plane(self.state[t0][l], self.state[t0 + 1][l], self.state[t0 + 2][l], nx, ny, nz);
-            let old = {
-                let (ox, oy, oz) = (self.state[t0][l], self.state[t0 + 1][l], self.state[t0 + 2][l]);
-                ox * ox + oy * oy + oz * oz
-            };
-            let g8 = 8.0 * self.g_eff[l];
-            // sqrt(r_eff * max(overlap, 0)) is `root` wherever the lane is active.
-            let stiffness = g8 * root;
-            let spring_before = 0.5 * stiffness * old;
-            let stiffness_before = g8 * (r_eff * (overlap + v_n * dt).max(0.0)).sqrt();
-            let mut friction_loss = if old > 0.0 { 0.0 + 0.5 * (stiffness_before - stiffness) * old } else { 0.0 };
-            let (sx, sy, sz) = (sx + vtx * spring_dt, sy + vty * spring_dt, sz + vtz * spring_dt);
-            let damping = self.tangential_prefactor[l] * (stiffness * m_eff).sqrt();
-            let (fx, fy, fz) = (-sx * stiffness - vpx * damping, -sy * stiffness - vpy * damping, -sz * stiffness - vpz * damping);
-            let cap = self.friction[l] * friction_load;
-            let f2 = fx * fx + fy * fy + fz * fz;
-            let sliding = f2 > cap * cap;
-            any_sliding |= sliding;
-            let sliding = SLIDE && sliding;
-            let scale = if SLIDE && f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
-            let (fx, fy, fz) = if sliding { (fx * scale, fy * scale, fz * scale) } else { (fx, fy, fz) };
-            let (sx, sy, sz) = match (sliding, stiffness > 0.0) {
-                (false, _) => (sx, sy, sz),
-                (true, true) => {
-                    let k = -1.0 / stiffness;
-                    (fx * k, fy * k, fz * k)
-                }
-                (true, false) => (0.0, 0.0, 0.0),
-            };
-            let vp2 = vpx * vpx + vpy * vpy + vpz * vpz;
-            let dashpot = if sliding { 0.0 } else { damping * vp2 * dt };
-            if !sliding {
-                damping_loss += damping * vp2 * dt;
-            }
-            let spring_after = 0.5 * stiffness * (sx * sx + sy * sy + sz * sz);
-            friction_loss += spring_before - (fx * vpx + fy * vpy + fz * vpz) * dt - spring_after - dashpot;
-
-            // rolling/constant_torque.rs or rolling/epsd2.rs
-            let (mut rtx, mut rty, mut rtz) = (0.0, 0.0, 0.0);
-            let mut state_r = (0.0, 0.0, 0.0);
-            if ROLL != 0 {
-                let (ox, oy, oz) = (self.w_i[0][l] - self.w_j[0][l], self.w_i[1][l] - self.w_j[1][l], self.w_i[2][l] - self.w_j[2][l]);
-                let on = nx * ox + ny * oy + nz * oz;
-                let (wx, wy, wz) = (ox - nx * on, oy - ny * on, oz - nz * on);
-                let mu_r = self.rolling_friction[l];
-                if ROLL == 1 {
-                    let wn = (wx * wx + wy * wy + wz * wz).sqrt();
-                    let i_eff = 1.0 / self.inv_inertia_sum[l];
-                    let full = mu_r * r_eff * normal_elastic.max(0.0);
-                    let m = full.min(wn * i_eff / dt);
-                    let spins = wn != 0.0;
-                    let k = m / wn;
-                    if spins {
-                        (rtx, rty, rtz) = (0.0 - wx * k, 0.0 - wy * k, 0.0 - wz * k);
-                        friction_loss += m * wn * dt;
-                    }
-                } else {
-                    let (ox3, oy3, oz3) = (self.state[t0 + 3][l], self.state[t0 + 4][l], self.state[t0 + 5][l]);
-                    let old = ox3 * ox3 + oy3 * oy3 + oz3 * oz3;
-                    let (mx, my, mz) = in_tangent_plane(ox3, oy3, oz3, nx, ny, nz);
-                    let kr = stiffness * r_eff * r_eff;
-                    let kr_before = stiffness_before * r_eff * r_eff;
-                    let kr_before = if kr_before > 0.0 { kr_before } else { kr };
-                    let inv_both = if kr > 0.0 { 1.0 / (kr * kr_before) } else { 0.0 };
-                    let (inv_kr, inv_kr_before) = (kr_before * inv_both, kr * inv_both);
-                    let spring_before = 0.5 * old * inv_kr;
-                    if old > 0.0 {
-                        friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
-                    }
-                    // Held apart by cohesion: the spring loses its stiffness and what it
-                    // held (`epsd2.rs`).
-                    if C::HOLDS_APART && old > 0.0 && kr == 0.0 && stiffness_before > 0.0 {
-                        friction_loss += 0.5 * old / (stiffness_before * r_eff * r_eff);
-                    }
-                    let krdt = kr * spring_dt;
-                    let (mx, my, mz) = (mx - wx * krdt, my - wy * krdt, mz - wz * krdt);
-                    let cap = mu_r * r_eff * friction_load;
-                    let m2 = mx * mx + my * my + mz * mz;
-                    let rolls = m2 > cap * cap;
-                    let scale = if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
-                    let (mx, my, mz) = if rolls { (mx * scale, my * scale, mz * scale) } else { (mx, my, mz) };
-                    let spring_after = 0.5 * (mx * mx + my * my + mz * mz) * inv_kr;
-                    let (px, py, pz) = (
-                        self.w_i_pred[0][l] - self.w_j_pred[0][l],
-                        self.w_i_pred[1][l] - self.w_j_pred[1][l],
-                        self.w_i_pred[2][l] - self.w_j_pred[2][l],
-                    );
-                    let pn = nx * px + ny * py + nz * pz;
-                    let (px, py, pz) = (px - nx * pn, py - ny * pn, pz - nz * pn);
-                    friction_loss += spring_before - (mx * px + my * py + mz * pz) * dt - spring_after;
-                    state_r = (mx, my, mz);
-                    (rtx, rty, rtz) = (0.0 + mx, 0.0 + my, 0.0 + mz);
-                }
-            }
+            C::<S>::lane(&self.param(COHESION, l), &geometry, self.aux[l], &mut cohesion, &mut n);
+            (load.active, load.normal_elastic, load.normal_damping, load.normal_cohesion) =
+                (n.active, n.normal_elastic, n.normal_damping, n.normal_cohesion);
+            (load.has_friction_load, load.friction_load) = (n.has_friction_load, n.friction_load);
+            let mut tangential = self.history::<LANE_SLOTS>(t0, ts, l);
+            S::Tangential::from_lane_params(&self.param(TANGENTIAL, l)).lane(&k, &mut tangential, &mut load, mode);
+            let mut rolling = self.history::<LANE_SLOTS>(r0, rs, l);
+            S::Rolling::from_lane_params(&self.param(ROLLING, l)).lane(&k, &mut rolling, &mut load, mode);
+            any_sliding |= load.sliding;
 
             // law.rs (history reset) and the pair loop (force and torques on i and j).
-            let keep = |x: f64| if active { x } else { 0.0 };
+            let active = load.active;
             self.active[l] = active;
-            self.sliding[l] = sliding;
-            for (c, &s) in cstate.iter().enumerate().take(C::SLOTS) {
-                self.state_out[c][l] = keep(s);
-            }
-            self.state_out[t0][l] = keep(sx);
-            self.state_out[t0 + 1][l] = keep(sy);
-            self.state_out[t0 + 2][l] = keep(sz);
-            if ROLL == 2 {
-                self.state_out[t0 + 3][l] = keep(state_r.0);
-                self.state_out[t0 + 4][l] = keep(state_r.1);
-                self.state_out[t0 + 5][l] = keep(state_r.2);
-            }
-            self.tangential[0][l] = fx;
-            self.tangential[1][l] = fy;
-            self.tangential[2][l] = fz;
-            self.force[0][l] = nx * normal_force + fx;
-            self.force[1][l] = ny * normal_force + fy;
-            self.force[2][l] = nz * normal_force + fz;
-            let (cx, cy, cz) = (ny * fz - nz * fy, nz * fx - nx * fz, nx * fy - ny * fx);
-            self.torque_i[0][l] = rtx - cx * lever_i;
-            self.torque_i[1][l] = rty - cy * lever_i;
-            self.torque_i[2][l] = rtz - cz * lever_i;
-            self.torque_j[0][l] = -rtx - cx * lever_j;
-            self.torque_j[1][l] = -rty - cy * lever_j;
-            self.torque_j[2][l] = -rtz - cz * lever_j;
-            self.damping_loss[l] = damping_loss;
-            self.friction_loss[l] = friction_loss;
+            self.sliding[l] = load.sliding;
+            self.store_history(n0, ns, l, &normal, active);
+            self.store_history(d0, ds, l, &damping, active);
+            self.store_history(c0, cs, l, &cohesion, active);
+            self.store_history(t0, ts, l, &tangential, active);
+            self.store_history(r0, rs, l, &rolling, active);
+            let normal_force = load.normal_force();
+            let (n, f, m) = (k.normal, load.tangential, load.rolling_torque);
+            self.tangential[0][l] = f.x;
+            self.tangential[1][l] = f.y;
+            self.tangential[2][l] = f.z;
+            self.force[0][l] = n.x * normal_force + f.x;
+            self.force[1][l] = n.y * normal_force + f.y;
+            self.force[2][l] = n.z * normal_force + f.z;
+            let (cx, cy, cz) = (n.y * f.z - n.z * f.y, n.z * f.x - n.x * f.z, n.x * f.y - n.y * f.x);
+            self.torque_i[0][l] = m.x - cx * k.lever_i;
+            self.torque_i[1][l] = m.y - cy * k.lever_i;
+            self.torque_i[2][l] = m.z - cz * k.lever_i;
+            self.torque_j[0][l] = -m.x - cx * k.lever_j;
+            self.torque_j[1][l] = -m.y - cy * k.lever_j;
+            self.torque_j[2][l] = -m.z - cz * k.lever_j;
+            self.damping_loss[l] = load.damping_loss;
+            self.friction_loss[l] = load.friction_loss;
         }
         any_sliding
     }
 }
 
-/// The kernel with cohesion `C` and rolling model `ROLL` (0 none, 1 constant torque,
-/// 2 EPSD2) on the widest SIMD the CPU has.
-fn dispatch<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-    b.prepare::<C>();
+/// [`ContactBatch::released_energy`] with stages `S`.
+fn released<S: Stages>(b: &ContactBatch, l: usize, dt: f64) -> f64 {
+    let k = b.kinematics(l, dt, dt);
+    let mut state: [f64; STATE_SLOTS] = std::array::from_fn(|c| b.state[c][l]);
+    let [_, d0, _, t0, r0, end] = offsets::<S>();
+    let mut load = ContactLoad::default();
+    S::Damping::from_lane_params(&b.param(DAMPING, l)).apply(&k, &mut state[d0..t0], &mut load);
+    S::Tangential::from_lane_params(&b.param(TANGENTIAL, l)).apply(&k, &mut state[t0..r0], &mut load);
+    S::Rolling::from_lane_params(&b.param(ROLLING, l)).apply(&k, &mut state[r0..end], &mut load);
+    load.damping_loss + load.friction_loss
+}
+
+/// The kernel of stages `S` on the widest SIMD the CPU has.
+fn dispatch<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+    b.prepare::<S::Cohesion>(offsets::<S>()[2]);
     #[cfg(target_arch = "x86_64")]
     match simd::level() {
         // SAFETY: the CPU supports the instruction set (checked at run time).
-        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<C, ROLL>(b, dt, spring_dt) },
-        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<C, ROLL>(b, dt, spring_dt) },
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S>(b, dt, spring_dt) },
         simd::Level::Portable => {}
     }
-    b.run::<C, ROLL>(dt, spring_dt);
-}
-
-/// A history vector turned into the current tangent plane with its length kept (the
-/// first lines of `mindlin.rs` and `epsd2.rs`), without branches.
-#[inline(always)]
-fn in_tangent_plane(x: f64, y: f64, z: f64, nx: f64, ny: f64, nz: f64) -> (f64, f64, f64) {
-    let old = x * x + y * y + z * z;
-    let dot = nx * x + ny * y + nz * z;
-    let (px, py, pz) = (x - nx * dot, y - ny * dot, z - nz * dot);
-    let new = px * px + py * py + pz * pz;
-    let scale = (old / new).sqrt();
-    match (old > 0.0, new > 0.0) {
-        (false, _) => (x, y, z),
-        (true, false) => (px, py, pz),
-        (true, true) => (px * scale, py * scale, pz * scale),
-    }
+    b.run::<S>(dt, spring_dt);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -761,7 +924,7 @@ pub(crate) fn simd_level() -> SimdLevel {
 
 #[cfg(target_arch = "x86_64")]
 mod simd {
-    use super::{ContactBatch, LaneCohesion};
+    use super::{ContactBatch, Stages};
     use std::sync::atomic::{AtomicU8, Ordering};
 
     /// The widest instruction set the kernel is compiled for that the CPU has.
@@ -800,12 +963,12 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<C, ROLL>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx2<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512<C: LaneCohesion, const ROLL: u8>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<C, ROLL>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx512<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S>(dt, spring_dt);
     }
 }

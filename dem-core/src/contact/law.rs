@@ -1,4 +1,4 @@
-use super::batch::{BatchKernel, BatchParams, BatchRolling};
+use super::batch::{BatchKernel, BatchParams, StageNames};
 use super::damping::restitution::RestitutionDamping;
 use super::normal::hertz::HertzNormal;
 use super::rolling::constant_torque::ConstantTorqueRolling;
@@ -105,28 +105,6 @@ struct Slot {
     len: usize,
 }
 
-impl FastLaw {
-    /// The batch constants of the core stages, and the kernel of their rolling model.
-    fn batch_params(&self) -> (BatchParams, BatchKernel) {
-        let (rolling, rolling_friction) = match &self.rolling {
-            FastRolling::None => (BatchRolling::None, 0.0),
-            FastRolling::ConstantTorque(r) => (BatchRolling::ConstantTorque, r.rolling_friction),
-            FastRolling::Epsd2(r) => (BatchRolling::Epsd2, r.rolling_friction),
-        };
-        let params = BatchParams {
-            e_eff: self.hertz.e_eff,
-            damping_prefactor: self.damping.prefactor,
-            limit_force: self.damping.limit_force,
-            g_eff: self.tangential.g_eff,
-            friction: self.tangential.friction,
-            tangential_prefactor: self.tangential.prefactor,
-            rolling_friction,
-            cohesion: Default::default(),
-        };
-        (params, rolling.into())
-    }
-}
-
 /// A contact law built for one pair of materials: its effects in stage order and the
 /// layout of their per-contact history in one flat buffer.
 #[derive(Debug)]
@@ -188,30 +166,39 @@ impl ContactLaw {
             offset += len;
         }
         let has_reach = slots.iter().any(|s| s.effect.reach(1.0) > 0.0);
-        let fast = Self::fast_path(&Self::without_cohesion(spec), pair)?;
-        let batch = match (&fast, &spec.cohesion) {
-            (Some(f), None) => Some(f.batch_params()),
-            // The core law plus a cohesion effect with a lane-wise form.
-            (Some(f), Some(c)) => match registry.get(&c.model).and_then(|info| info.lanes()) {
-                Some(lanes) => {
-                    let (params, kernel) = lanes(&c.params, pair, &format!("{field}.cohesion"))?;
-                    let (mut p, mut k) = f.batch_params();
-                    p.cohesion = params;
-                    k.cohesion = Some(kernel);
-                    Some((p, k))
-                }
-                None => None,
-            },
-            (None, _) => None,
-        };
         // Only the core law runs on the per-pair static path.
-        let fast = if spec.cohesion.is_none() { fast } else { None };
+        let fast = Self::fast_path(spec, pair)?;
+        let batch = Self::batch_plan(spec, pair, registry, field)?;
         Ok(ContactLaw { slots, fast, batch, state_len: offset, has_reach })
     }
 
-    /// `spec` without its cohesion stage.
-    fn without_cohesion(spec: &LawSpec) -> LawSpec {
-        LawSpec { cohesion: None, ..spec.clone() }
+    /// The batch kernel and constants of `spec` when each of its stages has a lane form
+    /// (`lane_effects!` in `contact/mod.rs`, or a cohesion effect registered with
+    /// [`EffectRegistry::add_batched`]); `spec` has been validated.
+    fn batch_plan(
+        spec: &LawSpec,
+        pair: &PairProperties,
+        registry: &EffectRegistry,
+        field: &str,
+    ) -> Result<Option<(BatchParams, BatchKernel)>, ConfigError> {
+        if spec.twisting.is_some() {
+            return Ok(None);
+        }
+        let cohesion = match &spec.cohesion {
+            None => None,
+            Some(c) => match registry.get(&c.model).and_then(|info| info.lanes()) {
+                Some(lanes) => Some(lanes(&c.params, pair, &format!("{field}.cohesion"))?),
+                None => return Ok(None),
+            },
+        };
+        let Some(kernel) = BatchKernel::select(&StageNames::of(spec), cohesion.map(|(_, k)| k)) else {
+            return Ok(None);
+        };
+        let mut params = kernel.params(spec, pair)?;
+        if let Some((p, _)) = cohesion {
+            params = params.with_cohesion(p);
+        }
+        Ok(Some((params, kernel)))
     }
 
     /// The fast path applies only when the spec names exactly the core effects.

@@ -1,6 +1,7 @@
 //! Restitution-based viscous damping of the normal force, in the form EDEM's
 //! Hertz-Mindlin and LIGGGHTS use (after Tsuji, Tanaka and Ishida 1992).
 
+use crate::contact::lane::{LANE_PARAMS, LANE_SLOTS, LaneEffect, LaneLoad, LaneMode, apply_lane_effect};
 use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use crate::error::ConfigError;
 use crate::material::PairProperties;
@@ -40,17 +41,31 @@ pub struct RestitutionParams {
 
 impl ContactEffect for RestitutionDamping {
     #[inline(always)]
-    fn apply(&self, k: &ContactKinematics, _state: &mut [f64], load: &mut ContactLoad) {
-        if !load.active {
-            return;
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        if load.active {
+            apply_lane_effect(self, k, state, load);
         }
+    }
+}
+
+impl LaneEffect for RestitutionDamping {
+    fn lane_params(&self) -> [f64; LANE_PARAMS] {
+        [self.prefactor, if self.limit_force { 1.0 } else { 0.0 }, 0.0, 0.0]
+    }
+
+    fn from_lane_params(p: &[f64; LANE_PARAMS]) -> Self {
+        RestitutionDamping { prefactor: p[0], limit_force: p[1] != 0.0 }
+    }
+
+    /// Acts only on an active contact; otherwise the load is left as it was.
+    #[inline(always)]
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
         let c = self.prefactor * (load.normal_stiffness * k.m_eff).sqrt();
-        let mut f = -c * k.v_n_pred;
-        if self.limit_force && load.normal_elastic + f < 0.0 {
-            f = -load.normal_elastic;
-        }
-        load.normal_damping = f;
-        load.damping_loss -= f * k.v_n_pred * k.dt;
+        let fd = -c * k.v_n_pred;
+        let f = if self.limit_force && load.normal_elastic + fd < 0.0 { -load.normal_elastic } else { fd };
+        let loss = load.damping_loss - f * k.v_n_pred * k.dt;
+        load.normal_damping = if load.active { f } else { load.normal_damping };
+        load.damping_loss = if load.active { loss } else { load.damping_loss };
     }
 }
 

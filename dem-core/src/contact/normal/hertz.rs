@@ -1,5 +1,6 @@
 //! Hertz elastic normal force (Hertz 1882; as in EDEM's Hertz-Mindlin and LIGGGHTS `model hertz`).
 
+use crate::contact::lane::{LANE_PARAMS, LANE_SLOTS, LaneEffect, LaneLoad, LaneMode, apply_lane_effect};
 use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use crate::error::ConfigError;
 use crate::material::PairProperties;
@@ -26,14 +27,8 @@ impl HertzNormal {
 
 impl ContactEffect for HertzNormal {
     #[inline(always)]
-    fn apply(&self, k: &ContactKinematics, _state: &mut [f64], load: &mut ContactLoad) {
-        if k.overlap <= 0.0 {
-            return;
-        }
-        let root = (k.r_eff * k.overlap).sqrt();
-        load.active = true;
-        load.normal_elastic = 4.0 / 3.0 * self.e_eff * root * k.overlap;
-        load.normal_stiffness = 2.0 * self.e_eff * root;
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        apply_lane_effect(self, k, state, load);
     }
 
     /// Work done compressing the contact: integral of F_n = 8/15 E* sqrt(R*) overlap^(5/2).
@@ -44,6 +39,30 @@ impl ContactEffect for HertzNormal {
         // sqrt(R*) overlap^(5/2) written as sqrt(R* overlap) overlap^2: one square root
         // instead of a power (walls book this every step).
         8.0 / 15.0 * self.e_eff * (k.r_eff * k.overlap).sqrt() * k.overlap * k.overlap
+    }
+}
+
+impl LaneEffect for HertzNormal {
+    fn lane_params(&self) -> [f64; LANE_PARAMS] {
+        [self.e_eff, 0.0, 0.0, 0.0]
+    }
+
+    fn from_lane_params(p: &[f64; LANE_PARAMS]) -> Self {
+        HertzNormal { e_eff: p[0] }
+    }
+
+    /// Acts only while the bodies overlap; apart, the load is left as it was.
+    #[inline(always)]
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
+        let touching = k.overlap > 0.0;
+        // The same square root as the tangential stage's stiffness (`mindlin.rs`), so the
+        // kernel computes it once.
+        let root = (k.r_eff * k.overlap.max(0.0)).sqrt();
+        let elastic = 4.0 / 3.0 * self.e_eff * root * k.overlap;
+        let stiffness = 2.0 * self.e_eff * root;
+        load.active |= touching;
+        load.normal_elastic = if touching { elastic } else { load.normal_elastic };
+        load.normal_stiffness = if touching { stiffness } else { load.normal_stiffness };
     }
 }
 

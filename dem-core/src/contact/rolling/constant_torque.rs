@@ -1,9 +1,11 @@
 //! Constant directional torque rolling resistance (Ai et al. 2011, model type A; EDEM
 //! "standard" as a couple; LIGGGHTS `cdt`).
 
+use crate::contact::lane::{LANE_PARAMS, LANE_SLOTS, LaneEffect, LaneLoad, LaneMode, apply_lane_effect};
 use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use crate::error::ConfigError;
 use crate::material::PairProperties;
+use crate::math::Vec3;
 use serde::Deserialize;
 
 /// M_r = -mu_r R* F_n,el w_hat, with w the rolling (tangential) part of omega_i - omega_j
@@ -24,19 +26,40 @@ pub struct ConstantTorqueParams {}
 
 impl ContactEffect for ConstantTorqueRolling {
     #[inline(always)]
-    fn apply(&self, k: &ContactKinematics, _state: &mut [f64], load: &mut ContactLoad) {
-        if !load.active {
-            return;
+    fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
+        if load.active {
+            apply_lane_effect(self, k, state, load);
         }
-        let w = k.omega_rel - k.normal * k.normal.dot(&k.omega_rel);
-        let wn = w.norm();
-        if wn == 0.0 {
-            return;
-        }
+    }
+}
+
+impl LaneEffect for ConstantTorqueRolling {
+    const READS_INERTIA: bool = true;
+
+    fn lane_params(&self) -> [f64; LANE_PARAMS] {
+        [self.rolling_friction, 0.0, 0.0, 0.0]
+    }
+
+    fn from_lane_params(p: &[f64; LANE_PARAMS]) -> Self {
+        ConstantTorqueRolling { rolling_friction: p[0] }
+    }
+
+    /// The torque on an active contact (none without rolling).
+    #[inline(always)]
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
+        let (n, o) = (&k.normal, &k.omega_rel);
+        let on = n.x * o.x + n.y * o.y + n.z * o.z;
+        let (wx, wy, wz) = (o.x - n.x * on, o.y - n.y * on, o.z - n.z * on);
+        let wn = (wx * wx + wy * wy + wz * wz).sqrt();
         let full = self.rolling_friction * k.r_eff * load.normal_elastic.max(0.0);
         let m = full.min(wn * k.i_eff / k.dt);
-        load.rolling_torque -= w * (m / wn);
-        load.friction_loss += m * wn * k.dt;
+        let f = m / wn;
+        let t = &load.rolling_torque;
+        let torque = Vec3::new(t.x - wx * f, t.y - wy * f, t.z - wz * f);
+        let loss = load.friction_loss + m * wn * k.dt;
+        let spins = wn != 0.0;
+        load.rolling_torque = if spins { torque } else { load.rolling_torque };
+        load.friction_loss = if spins { loss } else { load.friction_loss };
     }
 }
 

@@ -2,6 +2,7 @@
 //! no-slip form of EDEM's Hertz-Mindlin and LIGGGHTS `tangential history`).
 
 use crate::contact::damping::restitution::dashpot_prefactor;
+use crate::contact::lane::{LANE_PARAMS, LANE_SLOTS, LaneEffect, LaneLoad, LaneMode, apply_lane_effect, in_tangent_plane};
 use crate::contact::{ContactEffect, ContactKinematics, ContactLoad, EffectFactory, ParamInfo, Stage};
 use crate::error::ConfigError;
 use crate::material::PairProperties;
@@ -49,64 +50,91 @@ impl ContactEffect for MindlinTangential {
 
     #[inline(always)]
     fn apply(&self, k: &ContactKinematics, state: &mut [f64], load: &mut ContactLoad) {
-        let mut s = Vec3::new(state[0], state[1], state[2]);
-        let old = s.norm_squared();
-        // The stiffness at the overlap of the last step.
+        if load.active {
+            return apply_lane_effect(self, k, state, load);
+        }
+        // The contact ended and its history is dropped (`ContactLaw::evaluate`): the
+        // energy the spring held at the last step is lost to friction.
+        let old = state[0] * state[0] + state[1] * state[1] + state[2] * state[2];
         let stiffness_before = self.stiffness(k.r_eff, k.overlap + k.v_n * k.dt);
         load.tangential_stiffness_before = stiffness_before;
-        if !load.active {
-            // The contact ended and its history is dropped (`ContactLaw::evaluate`): the
-            // energy the spring held at the last step is lost to friction.
-            if old > 0.0 {
-                load.friction_loss += 0.5 * stiffness_before * old;
-            }
-            return;
-        }
-        // Keep the history in the current tangent plane, preserving its length.
         if old > 0.0 {
-            s -= k.normal * k.normal.dot(&s);
-            let new = s.norm_squared();
-            if new > 0.0 {
-                s *= (old / new).sqrt();
-            }
+            load.friction_loss += 0.5 * stiffness_before * old;
         }
+    }
+
+    fn stored_energy(&self, _k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
+        0.5 * load.tangential_stiffness * (state[0] * state[0] + state[1] * state[1] + state[2] * state[2])
+    }
+}
+
+impl LaneEffect for MindlinTangential {
+    const SLOTS: usize = 3;
+
+    fn lane_params(&self) -> [f64; LANE_PARAMS] {
+        [self.g_eff, self.friction, self.prefactor, 0.0]
+    }
+
+    fn from_lane_params(p: &[f64; LANE_PARAMS]) -> Self {
+        MindlinTangential { g_eff: p[0], friction: p[1], prefactor: p[2] }
+    }
+
+    /// The spring and dashpot on an active contact.
+    #[inline(always)]
+    fn lane(&self, k: &ContactKinematics, state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, mode: LaneMode) {
+        let [ox, oy, oz] = *state;
+        let old = ox * ox + oy * oy + oz * oz;
+        // The stiffness at the overlap of the last step.
+        let stiffness_before = self.stiffness(k.r_eff, k.overlap + k.v_n * k.dt);
+        // Keep the history in the current tangent plane, preserving its length.
+        let (sx, sy, sz) = in_tangent_plane(ox, oy, oz, &k.normal);
         let stiffness = self.stiffness(k.r_eff, k.overlap);
         let spring_before = 0.5 * stiffness * old;
         // The total-form spring changes its energy when S_t follows the overlap, with no
         // work done (Mindlin in the EDEM/LIGGGHTS form is not conservative); that exchange,
         // 1/2 (S_t,old - S_t) |delta_t|^2 with the overlap of the last step, is booked here
         // so the budget balances (negative while loading).
+        let mut friction_loss = load.friction_loss;
         if old > 0.0 {
-            load.friction_loss += 0.5 * (stiffness_before - stiffness) * old;
+            friction_loss += 0.5 * (stiffness_before - stiffness) * old;
         }
-        s += k.v_t * k.spring_dt;
-        load.tangential_stiffness = stiffness;
+        let (v, vp) = (&k.v_t, &k.v_t_pred);
+        let (sx, sy, sz) = (sx + v.x * k.spring_dt, sy + v.y * k.spring_dt, sz + v.z * k.spring_dt);
         let damping = self.prefactor * (stiffness * k.m_eff).sqrt();
-        let mut f = -s * stiffness - k.v_t_pred * damping;
+        let (fx, fy, fz) = (-sx * stiffness - vp.x * damping, -sy * stiffness - vp.y * damping, -sz * stiffness - vp.z * damping);
         let cap = self.friction * load.friction_load();
-        let f2 = f.norm_squared();
-        if f2 > cap * cap {
-            // Sliding: scale onto the Coulomb cone and let the spring carry it (no dashpot).
-            f *= if f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
-            s = if stiffness > 0.0 { f * (-1.0 / stiffness) } else { Vec3::zeros() };
-            load.sliding = true;
-        } else {
-            load.damping_loss += damping * k.v_t_pred.norm_squared() * k.dt;
+        let f2 = fx * fx + fy * fy + fz * fz;
+        let slides = f2 > cap * cap;
+        // Sliding: scale onto the Coulomb cone and let the spring carry it (no dashpot).
+        let sliding = mode.coulomb && slides;
+        let scale = if mode.coulomb && f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
+        let (fx, fy, fz) = if sliding { (fx * scale, fy * scale, fz * scale) } else { (fx, fy, fz) };
+        let (sx, sy, sz) = match (sliding, stiffness > 0.0) {
+            (false, _) => (sx, sy, sz),
+            (true, true) => {
+                let k = -1.0 / stiffness;
+                (fx * k, fy * k, fz * k)
+            }
+            (true, false) => (0.0, 0.0, 0.0),
+        };
+        let vp2 = vp.x * vp.x + vp.y * vp.y + vp.z * vp.z;
+        let dashpot = if sliding { 0.0 } else { damping * vp2 * k.dt };
+        let mut damping_loss = load.damping_loss;
+        if !sliding {
+            damping_loss += damping * vp2 * k.dt;
         }
         // What the relative motion put in (-F.v dt) and the spring did not keep is lost:
         // to sliding friction, to the dashpot (booked above) and, while sticking, the
         // 1/2 S_t |v_t dt|^2 the explicit spring update gives away each step.
-        let spring_after = 0.5 * stiffness * s.norm_squared();
-        let dashpot = if f2 > cap * cap { 0.0 } else { damping * k.v_t_pred.norm_squared() * k.dt };
-        load.friction_loss += spring_before - f.dot(&k.v_t_pred) * k.dt - spring_after - dashpot;
-        state[0] = s.x;
-        state[1] = s.y;
-        state[2] = s.z;
-        load.tangential = f;
-    }
-
-    fn stored_energy(&self, _k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
-        0.5 * load.tangential_stiffness * (state[0] * state[0] + state[1] * state[1] + state[2] * state[2])
+        let spring_after = 0.5 * stiffness * (sx * sx + sy * sy + sz * sz);
+        friction_loss += spring_before - (fx * vp.x + fy * vp.y + fz * vp.z) * k.dt - spring_after - dashpot;
+        *state = [sx, sy, sz];
+        load.tangential_stiffness_before = stiffness_before;
+        load.tangential_stiffness = stiffness;
+        load.tangential = Vec3::new(fx, fy, fz);
+        load.sliding |= slides;
+        load.damping_loss = damping_loss;
+        load.friction_loss = friction_loss;
     }
 }
 
