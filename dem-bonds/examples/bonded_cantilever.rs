@@ -52,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Drive the tip sideways at 0.05 m/s.
     for frame in 0..40 {
         for _ in 0..250 {
-            sim.set_velocity(10, Vec3::new(0.0, 0.05, 0.0));
+            sim.set_velocity(10, Vec3::new(0.0, 0.05, 0.0))?;
             sim.step()?;
         }
         sim.write_frame(&dir)?;

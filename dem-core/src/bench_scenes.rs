@@ -100,7 +100,9 @@ pub fn tiled_settled_bed(sim: &crate::Simulation, tiles: u32, threads: usize) ->
     let mut tiled = crate::Simulation::from_scene(&scene, &crate::EffectRegistry::with_core()).expect("a tiled bed is valid");
     for (id, &o) in origin.iter().enumerate() {
         let i = sim.index_of(o).expect("origins are particles of the source");
-        tiled.set_angular_velocity(id as u64, sim.particles().omega[i]);
+        if !sim.particles().is_frozen(i) {
+            tiled.set_angular_velocity(id as u64, sim.particles().omega[i]).expect("a moving particle of the tiled bed");
+        }
     }
     tiled.adopt_contact_history(sim, &origin).expect("same types and laws");
     tiled

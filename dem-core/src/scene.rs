@@ -168,6 +168,63 @@ impl Scene {
         SplitMix64::new(g ^ h).next_u64()
     }
 
+    /// Checks what no single part can: names unique, `[[contact.pair]]` naming known
+    /// types and effects, run lengths finite (a `duration = inf` would schedule 2^64
+    /// steps), then the stages.
+    pub fn validate(&self, registry: &crate::contact::EffectRegistry) -> Result<(), ConfigError> {
+        for (list, key) in [
+            (self.materials.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), "material"),
+            (self.particle_types.iter().map(|t| t.name.as_str()).collect::<Vec<_>>(), "particle_type"),
+        ] {
+            for (k, name) in list.iter().enumerate() {
+                if list[..k].contains(name) {
+                    return Err(ConfigError::invalid(format!("{key}[{k}].name"), name, "is defined twice; names must be unique"));
+                }
+            }
+        }
+        if let Some(d) = self.run.duration
+            && !(d.is_finite() && d > 0.0 && d <= 1e7)
+        {
+            return Err(ConfigError::invalid("run.duration", d, "must be a finite time in (0, 1e7] s"));
+        }
+        if let Some(n) = self.run.steps
+            && n > 1_000_000_000_000
+        {
+            return Err(ConfigError::invalid("run.steps", n, "must be at most 1e12"));
+        }
+        let law = |field: &str, law: &[(&str, &Option<crate::contact::EffectSpec>)]| -> Result<(), ConfigError> {
+            for (stage, spec) in law {
+                if let Some(spec) = spec
+                    && spec.model != "none"
+                    && registry.get(&spec.model).is_none()
+                {
+                    return Err(ConfigError::Unknown {
+                        field: format!("{field}.{stage}.model"),
+                        what: "contact effect".into(),
+                        name: spec.model.clone(),
+                        known: registry.iter().map(|e| e.keyword).collect::<Vec<_>>().join(", "),
+                    });
+                }
+            }
+            Ok(())
+        };
+        for (k, p) in self.contact.pair.iter().enumerate() {
+            let f = format!("contact.pair[{k}]");
+            self.type_index(&format!("{f}.types[0]"), &p.types[0])?;
+            self.type_index(&format!("{f}.types[1]"), &p.types[1])?;
+            let stages = [
+                ("normal", &p.normal),
+                ("damping", &p.damping),
+                ("cohesion", &p.cohesion),
+                ("tangential", &p.tangential),
+                ("rolling", &p.rolling),
+                ("twisting", &p.twisting),
+            ];
+            law(&f, &stages)?;
+        }
+        self.validate_stages()
+    }
+
     /// Checks the stages and removal regions (names unique, references known).
     pub fn validate_stages(&self) -> Result<(), ConfigError> {
         for (k, st) in self.stages.iter().enumerate() {

@@ -72,7 +72,7 @@ fn breaks_in_bending_at_sigma_c_i_over_rb() {
     let (w, dt) = (10.0, 1e-8);
     let bodies = [Body { frozen: true, ..Body::at([0.0; 3]) }, Body { heavy: true, ..Body::at([L, 0.0, 0.0]) }];
     let (mut sim, bonds) = bonded(&bodies, dt, 1, worked_params(), 0.0);
-    sim.set_angular_velocity(1, Vec3::new(0.0, 0.0, w));
+    sim.set_angular_velocity(1, Vec3::new(0.0, 0.0, w)).unwrap();
     let q = worked_params();
     let m_c = q.sigma_c * q.inertia() / q.radius;
     assert!((m_c - 7.8540e-3).abs() < 1e-7);
@@ -90,7 +90,7 @@ fn broken_bond_never_reforms_and_contact_takes_over() {
     let (mut sim, bonds) = bonded(&bodies, dt, 1, worked_params(), 0.0);
     run_to_break(&mut sim, &bonds, 10_000);
     // Push the heavy sphere back into contact.
-    sim.set_velocity(1, Vec3::new(-v, 0.0, 0.0));
+    sim.set_velocity(1, Vec3::new(-v, 0.0, 0.0)).unwrap();
     let mut touched = false;
     for _ in 0..8000 {
         sim.step().unwrap();

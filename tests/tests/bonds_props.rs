@@ -17,7 +17,7 @@ fn cube(v: &[[f64; 3]], w: &[[f64; 3]], params: BondParams, dt: f64) -> (dem_cor
     }
     let (mut sim, bonds) = bonded(&bodies, dt, 1, params, 0.0);
     for (k, wk) in w.iter().enumerate() {
-        sim.set_angular_velocity(k as u64, Vec3::from(*wk));
+        sim.set_angular_velocity(k as u64, Vec3::from(*wk)).unwrap();
     }
     assert_eq!(bonds.lock().len(), 12);
     (sim, bonds)

@@ -133,7 +133,7 @@ fn time_step_limit_includes_the_bond_stiffness() {
 #[test]
 fn vtk_frame_has_bond_lines_and_fields() {
     let (mut sim, bonds) = bonded(&chain(3), 2e-8, 1, worked_params(), 0.0);
-    sim.set_velocity(3, Vec3::new(0.0, 1e-3, 0.0));
+    sim.set_velocity(3, Vec3::new(0.0, 1e-3, 0.0)).unwrap();
     sim.run_steps(100).unwrap();
     let frame = bonds.lock().frame(sim.particles());
     assert_eq!(frame.num_cells(), 3);
@@ -158,7 +158,7 @@ fn moving_chain(threads: usize) -> (Simulation, SharedBonds) {
     bodies[6].vel = [1e-2, 2e-2, -1e-2];
     bodies[3].vel = [0.0, -1e-2, 0.0];
     let (mut sim, bonds) = bonded(&bodies, 2e-8, threads, worked_params(), 0.1);
-    sim.set_angular_velocity(4, Vec3::new(30.0, -20.0, 10.0));
+    sim.set_angular_velocity(4, Vec3::new(30.0, -20.0, 10.0)).unwrap();
     (sim, bonds)
 }
 

@@ -85,8 +85,8 @@ fn full_stem_checkpoint_size_and_speed() {
     let mut rng = dem_core::rng::SplitMix64::new(3);
     for id in 0..n as u64 {
         let v = Vec3::new(rng.range(-0.01, 0.01), rng.range(-0.01, 0.01), rng.range(-0.01, 0.01));
-        a.set_velocity(id, v);
-        a.set_angular_velocity(id, v * 100.0);
+        a.set_velocity(id, v).unwrap();
+        a.set_angular_velocity(id, v * 100.0).unwrap();
     }
     a.run_steps(3).unwrap();
     let pairs = a.neighbour_search().list.len();

@@ -33,7 +33,7 @@ fn pair_impact(dt: f64, batched: bool) -> Simulation {
         .max_velocity(2.0)
         .list("glass", r, vec![[0.0; 3], [2.0 * r + 1e-6, 0.0, 0.0]], vec![[v * a.cos(), v * a.sin(), 0.0], [0.0; 3]], false);
     let mut sim = if batched { b.simulation() } else { b.simulation().without_batching() };
-    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, 300.0));
+    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, 300.0)).unwrap();
     sim
 }
 
@@ -90,7 +90,7 @@ fn damped_sliding_wall_impact_balances_to_second_order() {
                 .max_velocity(2.0)
                 .sphere("glass", r, [0.0, 0.0, r + 1e-6], [v * a.sin(), 0.0, -v * a.cos()]);
             let (mut sim, h) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
-            sim.set_angular_velocity(0, Vec3::new(300.0, 0.0, 0.0));
+            sim.set_angular_velocity(0, Vec3::new(300.0, 0.0, 0.0)).unwrap();
             let (err, _) = budget_error(&mut sim, 2e-5);
             assert_eq!(h.load("floor").unwrap().contacts, 0, "the bead left the floor");
             assert!(sim.energy().provider_dissipated > 0.0, "the bead hit the floor");

@@ -48,7 +48,7 @@ fn impact_with(m: &Mat, r: f64, speed: f64, theta_deg: f64, w0: f64, e: f64, mu:
     b.scene.run.allow_large_time_step = true;
     let (mut sim, h) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
     if w0 != 0.0 {
-        sim.set_angular_velocity(0, dem_core::Vec3::new(0.0, w0, 0.0));
+        sim.set_angular_velocity(0, dem_core::Vec3::new(0.0, w0, 0.0)).unwrap();
     }
     run_wall_impact(&mut sim, &h, "floor", 0.0, (steps * 10.0) as u64)
 }

@@ -131,7 +131,7 @@ fn glass_on(shape: Shape, v: [f64; 3], e: f64) -> (dem_core::Simulation, dem_geo
         .sphere(m.name, r, [-0.04, -0.03, r - delta], v);
     let (mut sim, h) = wall_sim(b, vec![Wall::new("w", shape, "q235").rigid()]);
     // Rolling without slip: w = (z x v) / R.
-    sim.set_angular_velocity(0, Vec3::z().cross(&dem_core::math::vec3(v)) / r);
+    sim.set_angular_velocity(0, Vec3::z().cross(&dem_core::math::vec3(v)) / r).unwrap();
     (sim, h)
 }
 

@@ -198,7 +198,7 @@ fn energy_budget_balances_for_a_bouncing_ball() {
         .dt(1e-6)
         .sphere("glass", 0.005, [0.0, 0.0, 0.025], [0.3, 0.0, 0.0]);
     let (mut sim, h) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
-    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, 50.0));
+    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, 50.0)).unwrap();
     let e0 = sim.energy().total();
     let mut touched = false;
     for _ in 0..200_000 {

@@ -95,7 +95,7 @@ fn constant_torque_stops_a_spin_without_reversing_it() {
     let d_eq = equilibrium_overlap(m * G, 0.005, 2.5e10);
     let mut sim = resting_on_frozen_sphere(LawSpec::with_rolling("constant_torque"), 0.5, 0.0, 0.1, d_eq);
     let w0 = 1.0;
-    sim.set_angular_velocity(1, Vec3::new(w0, 0.0, 0.0));
+    sim.set_angular_velocity(1, Vec3::new(w0, 0.0, 0.0)).unwrap();
     let dt = sim.dt();
     let decel = 1.25 * 0.1 * G / 0.01;
     let t_stop = w0 / decel;

@@ -86,7 +86,7 @@ impl Cluster {
         }
         let mut sim = b.simulation();
         for (k, body) in bodies.iter().enumerate() {
-            sim.set_angular_velocity(ids[k], body.3);
+            sim.set_angular_velocity(ids[k], body.3).unwrap();
         }
         (sim, ids)
     }

@@ -103,8 +103,8 @@ fn chung_ooi_test7_counter_spinning_spheres_do_not_slip() {
         .sphere(AL_ALLOY.name, r, [-(r + gap / 2.0), 0.0, 0.0], [v, 0.0, 0.0])
         .sphere(AL_ALLOY.name, r, [r + gap / 2.0, 0.0, 0.0], [-v, 0.0, 0.0])
         .simulation();
-    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, w));
-    sim.set_angular_velocity(1, Vec3::new(0.0, 0.0, -w));
+    sim.set_angular_velocity(0, Vec3::new(0.0, 0.0, w)).unwrap();
+    sim.set_angular_velocity(1, Vec3::new(0.0, 0.0, -w)).unwrap();
     let rec = run_impact(&mut sim, 2000);
     assert!(rec.contact_steps > 200, "the impact was resolved ({} steps)", rec.contact_steps);
     assert_eq!(rec.w_after[0], Vec3::new(0.0, 0.0, w), "w' = w exactly (reference 5.3, Test 7)");

@@ -79,24 +79,36 @@ impl Simulation {
         self.index_by_id.get(id as usize).filter(|&&i| i != u32::MAX).map(|&i| i as usize)
     }
 
-    /// Sets the velocity of particle `id` (takes effect from the next step).
-    pub fn set_velocity(&mut self, id: ParticleId, v: Vec3) {
-        if let Some(i) = self.index_of(id)
-            && !self.particles.is_frozen(i)
-        {
-            self.particles.vel[i] = v;
-            self.next_far = None;
-        }
+    /// Sets the velocity of particle `id` (takes effect from the next step). An
+    /// unknown id, a frozen particle or a non-finite value is an error.
+    pub fn set_velocity(&mut self, id: ParticleId, v: Vec3) -> Result<(), ConfigError> {
+        let i = self.movable(id, "velocity", &v)?;
+        self.particles.vel[i] = v;
+        self.next_far = None;
+        Ok(())
     }
 
-    /// Sets the angular velocity of particle `id`.
-    pub fn set_angular_velocity(&mut self, id: ParticleId, w: Vec3) {
-        if let Some(i) = self.index_of(id)
-            && !self.particles.is_frozen(i)
-        {
-            self.particles.omega[i] = w;
-            self.next_far = None;
+    /// Sets the angular velocity of particle `id`; errors as for
+    /// [`set_velocity`](Self::set_velocity).
+    pub fn set_angular_velocity(&mut self, id: ParticleId, w: Vec3) -> Result<(), ConfigError> {
+        let i = self.movable(id, "angular_velocity", &w)?;
+        self.particles.omega[i] = w;
+        self.next_far = None;
+        Ok(())
+    }
+
+    /// The dense index of a particle whose motion may be set to `value`.
+    fn movable(&self, id: ParticleId, what: &str, value: &Vec3) -> Result<usize, ConfigError> {
+        let Some(i) = self.index_of(id) else {
+            return Err(ConfigError::invalid("id", id, format!("names no particle ({} particles)", self.particles.len())));
+        };
+        if self.particles.is_frozen(i) {
+            return Err(ConfigError::invalid("id", id, "is a frozen particle: release its type first (set_frozen_type)"));
         }
+        if !value.iter().all(|c| c.is_finite()) {
+            return Err(ConfigError::invalid(what, format!("{:?}", crate::math::arr3(value)), "must be finite"));
+        }
+        Ok(i)
     }
 
     /// Sets the position of particle `id` and rebuilds the pair list.
@@ -117,8 +129,11 @@ impl Simulation {
 
     /// The contact law between particle types `a` and `b`.
     pub fn law(&self, a: u16, b: u16) -> Option<&ContactLaw> {
-        let k = self.law_index[a as usize * self.ntypes + b as usize];
-        self.laws.get(k as usize)
+        let (a, b) = (a as usize, b as usize);
+        if a >= self.ntypes || b >= self.ntypes {
+            return None;
+        }
+        self.laws.get(self.law_index[a * self.ntypes + b] as usize)
     }
 }
 

@@ -8,6 +8,7 @@ impl Simulation {
     /// pair list and computes the initial forces.
     pub fn from_scene(scene: &Scene, registry: &EffectRegistry) -> Result<Self, ConfigError> {
         scene.domain.validate()?;
+        scene.validate(registry)?;
         let materials = MaterialTable::new(scene.materials.clone(), scene.interactions.clone())?;
         if scene.particle_types.is_empty() {
             return Err(ConfigError::invalid("particle_type", "none", "define at least one [[particle_type]] with a name and a material"));
