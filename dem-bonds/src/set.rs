@@ -518,6 +518,48 @@ impl BondSet {
         (self.id_a[k], self.id_b[k])
     }
 
+    /// Changes the parameters of every bond through `f(k, &mut params)` (bond index,
+    /// its parameters): for a per-bond profile the table cannot hold, such as the
+    /// study's bonds weakening toward the stem's centre (Zhang, Jiang and Wang). Call it
+    /// before the first step, while every bond is still stress-free, so that no stored
+    /// load or energy depends on the old values; afterwards it is refused. When a new
+    /// value is not finite and positive, the error names the bond and the set is left
+    /// unchanged.
+    ///
+    /// ```
+    /// # use dem_bonds::{BondOptions, BondParams, BondSet, BondTable};
+    /// # use dem_core::{EffectRegistry, Material, builder::SceneBuilder};
+    /// let sim = SceneBuilder::new()
+    ///     .material(Material::from_youngs("S", 1e7, 0.3, 1000.0))
+    ///     .interaction("S", "S", 0.5, 0.3, 0.0)
+    ///     .sphere("S", 1e-3, [-1e-3, 0.0, 0.0], [0.0; 3])
+    ///     .sphere("S", 1e-3, [1e-3, 0.0, 0.0], [0.0; 3])
+    ///     .build_simulation(&EffectRegistry::with_core())
+    ///     .unwrap();
+    /// let p = BondParams { sn: 1e12, st: 1e12, sigma_c: 1e6, tau_c: 1e6, radius: 1e-3 };
+    /// let mut set = BondSet::create(&sim, &BondTable::single("A", "S-S", p), &BondOptions::default()).unwrap();
+    /// set.map_params(|_, q| q.sigma_c *= 0.5).unwrap();
+    /// assert_eq!(set.params(0).sigma_c, 5e5);
+    /// assert!(set.map_params(|_, q| q.sn = -1.0).is_err());
+    /// ```
+    pub fn map_params(&mut self, mut f: impl FnMut(usize, &mut BondParams)) -> Result<(), BondError> {
+        let loaded = self.stored != 0.0 || !self.events.is_empty() || self.state.iter().any(|l| *l != Load::default());
+        if loaded {
+            return Err(BondError::invalid(
+                "map_params",
+                "a loaded bond set",
+                "change bond parameters right after BondSet::create, before the first step",
+            ));
+        }
+        let mut next = self.params.clone();
+        for (k, q) in next.iter_mut().enumerate() {
+            f(k, q);
+            q.validate(&format!("bond {k} ({})", self.types[self.kind[k] as usize].name))?;
+        }
+        self.params = next;
+        Ok(())
+    }
+
     /// Current dense indices of bond `k` (first, second).
     pub fn indices(&self, k: usize) -> (usize, usize) {
         (self.a[k] as usize, self.b[k] as usize)
