@@ -2,3 +2,5 @@
 #![warn(missing_docs)]
 // Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
 #![allow(rustdoc::broken_intra_doc_links)]
+
+pub mod stem;
