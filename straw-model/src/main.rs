@@ -3,7 +3,9 @@
 //! `straw demo` runs the default case (a pour of 2,000 spheres, VTK frames + report);
 //! `straw run MODEL.toml` runs any model document through its stages (`--set`,
 //! `--seed`, `--from STATE`, `--resume`); `straw params MODEL.toml` lists its tunable
-//! parameters; `straw effects` lists the registered contact effects.
+//! parameters; `straw effects` lists the registered contact effects; `straw build`
+//! generates the banana pseudostem (`stems/banana.toml`, see `straw_model::stem`) and
+//! writes it for ParaView, as CSV and as a LAMMPS data file.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -60,6 +62,22 @@ enum Command {
     },
     /// List the registered contact effects with parameters, units and bounds.
     Effects,
+    /// Generate the pseudostem: print counts, bond lengths, memory and time; write VTK
+    /// (+ .pvd), particles.csv, bonds.csv, a LAMMPS data file and a model document.
+    Build {
+        /// A preset of the stem file (`full`, `section-40`, `section-20`).
+        #[arg(long, default_value = "section-20")]
+        preset: String,
+        /// The stem description file (default: the shipped stems/banana.toml).
+        #[arg(long)]
+        stem: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/stem")]
+        out: PathBuf,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
 }
 
 /// Every effect and section of the workspace.
@@ -123,6 +141,7 @@ fn main() -> Result<()> {
             println!("model hash: {}", m.hash());
             Ok(())
         }
+        Command::Build { preset, stem, out, threads } => build_stem(&preset, stem.as_deref(), &out, threads),
         Command::Effects => {
             for e in registry().effects().iter() {
                 println!("{:<18} stage {:<10} {}", e.keyword, e.stage.keyword(), e.doc);
@@ -201,5 +220,97 @@ fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) ->
     println!("{text}");
     println!("VTK frames and index: {}", summary.pvd.map(|p| p.display().to_string()).unwrap_or_else(|| "none".into()));
     println!("report: {}", report.display());
+    Ok(())
+}
+
+/// Peak resident memory of this process [bytes] (VmHWM of /proc/self/status), where
+/// the system has it.
+fn peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn build_stem(preset: &str, stem: Option<&Path>, out: &Path, threads: usize) -> Result<()> {
+    use straw_model::stem::{self, Stem, StemSpec};
+    let start = std::time::Instant::now();
+    let file = stem.map(Path::to_path_buf).unwrap_or_else(StemSpec::banana_path);
+    let spec = StemSpec::from_file(&file)?.preset(preset)?;
+    let stem = Stem::generate(&spec)?;
+    let mut scene = stem.scene()?;
+    scene.run.threads = threads;
+    let sim = dem_core::Simulation::from_scene(&scene, registry().effects()).context("the stem's scene")?;
+    let bonds = stem.bonds(&sim)?;
+    let built = start.elapsed().as_secs_f64();
+    let names = &spec.types.names;
+    let g = &spec.geometry;
+    println!(
+        "{} ({}), preset {preset}: {} axial layers, length {:.1} mm, radius {:.1} mm, particle radius {} mm",
+        spec.name,
+        file.display(),
+        g.axial_layers,
+        g.stem_length * 1e3,
+        g.stem_radius * 1e3,
+        g.particle_radius * 1e3
+    );
+    let per_type = stem.particles_per_type();
+    println!("particles: {}", stem.particles.len());
+    println!("  per type: {}", names.iter().zip(&per_type).map(|(t, n)| format!("{t} {n}")).collect::<Vec<_>>().join(", "));
+    println!("  mean particle density {:.3} kg/m^3 (the study: 1647.259)", stem.mean_density());
+    let summary = bonds.summary();
+    println!("bonds: {}", bonds.len());
+    for (group, n) in &summary.per_group {
+        println!("  group {group}: {n}");
+    }
+    println!("  per type (all {} types of the table):", summary.per_type.len());
+    for (t, n) in &summary.per_type {
+        let never = summary.never_created.iter().find(|(name, _)| name == t).map(|(_, why)| format!("  never created: {why}"));
+        println!("    {t:<8} {n:>9}{}", never.unwrap_or_default());
+    }
+    if summary.unbonded_pairs > 0 {
+        println!("  neighbour pairs whose types the table does not list (not bonded): {}", summary.unbonded_pairs);
+    }
+    let records = stem::bond_records(&bonds);
+    let (mut lo, mut hi, mut sum) = (f64::INFINITY, 0.0f64, 0.0);
+    for b in &records {
+        let (p, q) = (stem.particles[b.id_i as usize].pos, stem.particles[b.id_j as usize].pos);
+        let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+        (lo, hi, sum) = (lo.min(d), hi.max(d), sum + d);
+    }
+    if !records.is_empty() {
+        println!("bond length [mm]: min {:.4}, mean {:.4}, max {:.4}", lo * 1e3, sum / records.len() as f64 * 1e3, hi * 1e3);
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let vtk = stem::write_vtk(&stem, &records, out, "stem")?;
+    stem::write_particles_csv(&stem, &out.join("particles.csv"))?;
+    stem::write_bonds_csv(&records, &out.join("bonds.csv"))?;
+    stem::write_lammps_data(&stem, &bonds, &records, &out.join("stem.data"))?;
+    // The model document, with a copy of the bond table beside it.
+    let table_copy = out.join("bond-table.toml");
+    let table_text = std::fs::read(spec.table_path()).with_context(|| format!("cannot read {}", spec.table_path().display()))?;
+    dem_core::output::write_atomic(&table_copy, &table_text)?;
+    let model_written = match stem.model_toml("bond-table.toml", Stem::stable_dt(&sim, &bonds)) {
+        Ok(text) => {
+            dem_core::output::write_atomic(&out.join("model.toml"), text.as_bytes())?;
+            true
+        }
+        Err(e) => {
+            println!("model.toml not written: {e}");
+            false
+        }
+    };
+    let written = start.elapsed().as_secs_f64();
+    println!("time: {built:.2} s to build (particles, simulation, bonds), {written:.2} s with the files written");
+    match peak_rss() {
+        Some(b) => println!("peak memory (VmHWM): {:.1} MiB", b as f64 / (1024.0 * 1024.0)),
+        None => println!("peak memory: unknown (no /proc/self/status)"),
+    }
+    println!(
+        "wrote {} (parts particles, bonds), particles.csv, bonds.csv, stem.data (LAMMPS){} in {}",
+        vtk.pvd.display(),
+        if model_written { ", model.toml (+ bond-table.toml)" } else { "" },
+        out.display()
+    );
     Ok(())
 }
