@@ -120,8 +120,12 @@ pub struct LaneMode {
     /// would slide; it then runs again with it. Lanes that do not slide give the same bits
     /// either way.
     pub coulomb: bool,
-    /// A cohesion stage may keep the contact loaded where the bodies do not touch (zero
-    /// spring stiffness): the terms only such a contact needs are evaluated.
+    /// A cohesion stage may activate a contact the normal stage left inactive, and keep
+    /// it loaded where the bodies do not touch (zero spring stiffness). When false (no
+    /// such stage), a contact inactive after the normal stage stays inactive and its
+    /// results are ignored, so the stages skip what only such contacts need: keeping an
+    /// inactive load as it was (normal, damping) and the terms of a contact held at zero
+    /// stiffness (`epsd2`).
     pub held_apart: bool,
 }
 
@@ -134,8 +138,9 @@ impl LaneMode {
 ///
 /// [`lane`](Self::lane) is the effect's arithmetic on one contact. It must give what the
 /// effect's `apply` gives, bit for bit, on an active contact, and for the stages before
-/// the cohesion stage (normal, damping) on an inactive one too (a cohesion effect may
-/// still activate it); the later stages may assume an active contact (the kernel ignores
+/// the cohesion stage (normal, damping) on an inactive one too where
+/// [`LaneMode::held_apart`] (a cohesion effect may still activate it); the later stages
+/// may assume an active contact (the kernel ignores
 /// the lanes that end inactive and books what their histories held with `apply`).
 /// Its constants travel through the kernel as [`LANE_PARAMS`] numbers.
 pub trait LaneEffect: ContactEffect + Copy + 'static {

@@ -57,15 +57,17 @@ impl LaneEffect for RestitutionDamping {
         RestitutionDamping { prefactor: p[0], limit_force: p[1] != 0.0 }
     }
 
-    /// Acts only on an active contact; otherwise the load is left as it was.
+    /// Acts only on an active contact; otherwise the load is left as it was (where that
+    /// matters: [`LaneMode::held_apart`]).
     #[inline(always)]
-    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, mode: LaneMode) {
         let c = self.prefactor * (load.normal_stiffness * k.m_eff).sqrt();
         let fd = -c * k.v_n_pred;
         let f = if self.limit_force && load.normal_elastic + fd < 0.0 { -load.normal_elastic } else { fd };
         let loss = load.damping_loss - f * k.v_n_pred * k.dt;
-        load.normal_damping = if load.active { f } else { load.normal_damping };
-        load.damping_loss = if load.active { loss } else { load.damping_loss };
+        let write = load.active || !mode.held_apart;
+        load.normal_damping = if write { f } else { load.normal_damping };
+        load.damping_loss = if write { loss } else { load.damping_loss };
     }
 }
 

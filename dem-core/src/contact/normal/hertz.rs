@@ -51,9 +51,10 @@ impl LaneEffect for HertzNormal {
         HertzNormal { e_eff: p[0] }
     }
 
-    /// Acts only while the bodies overlap; apart, the load is left as it was.
+    /// Acts only while the bodies overlap; apart, the load is left as it was (where that
+    /// matters: [`LaneMode::held_apart`]).
     #[inline(always)]
-    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, mode: LaneMode) {
         let touching = k.overlap > 0.0;
         // The same square root as the tangential stage's stiffness (`mindlin.rs`), so the
         // kernel computes it once.
@@ -61,8 +62,9 @@ impl LaneEffect for HertzNormal {
         let elastic = 4.0 / 3.0 * self.e_eff * root * k.overlap;
         let stiffness = 2.0 * self.e_eff * root;
         load.active |= touching;
-        load.normal_elastic = if touching { elastic } else { load.normal_elastic };
-        load.normal_stiffness = if touching { stiffness } else { load.normal_stiffness };
+        let write = touching || !mode.held_apart;
+        load.normal_elastic = if write { elastic } else { load.normal_elastic };
+        load.normal_stiffness = if write { stiffness } else { load.normal_stiffness };
     }
 }
 
