@@ -717,3 +717,60 @@ fn cohesion_laws_batch_with_their_own_kernel() {
     assert!(jkr != sjkr && jkr != core && core.cohesion.is_none());
     assert_eq!((jkr.slots(), sjkr.slots(), core.slots()), (7, 6, 6), "the law's history layout");
 }
+
+/// A law of the core effects without a damping stage, with rolling model `rolling`
+/// (none, constant torque, EPSD2) and cohesion `cohesion` (none, `jkr`, `sjkr`).
+fn undamped_law(rolling: usize, cohesion: usize, gamma: f64, k: f64, pair: &PairProperties) -> ContactLaw {
+    let mut spec = match rolling {
+        0 => LawSpec::default(),
+        1 => LawSpec::with_rolling("constant_torque"),
+        _ => LawSpec::with_rolling("epsd2"),
+    };
+    spec.damping = None;
+    spec.cohesion = match cohesion {
+        0 => None,
+        1 => Some(EffectSpec::new("jkr").with("surface_energy", gamma)),
+        _ => Some(EffectSpec::new("sjkr").with("cohesion_energy_density", k)),
+    };
+    let mut registry = EffectRegistry::with_core();
+    dem_jkr::register(&mut registry);
+    ContactLaw::build(&spec, pair, &registry, "test").expect("law builds")
+}
+
+#[test]
+fn laws_without_damping_batch() {
+    // The kernel is compiled for every combination of the core effects, a damping stage
+    // left out included.
+    let pair = soft_pair(0.5, 0.5, 0.1);
+    let (_, plain) = undamped_law(2, 0, 0.0, 0.0, &pair).batch_params().expect("hertz + mindlin + epsd2 batches");
+    let (_, jkr) = undamped_law(2, 1, 0.5, 0.0, &pair).batch_params().expect("with jkr too");
+    let (_, damped) = law(&LawSpec::with_rolling("epsd2"), &pair).batch_params().unwrap();
+    assert_eq!(plain.keywords(), ["hertz", "none", "mindlin", "epsd2"]);
+    assert_eq!(damped.keywords(), ["hertz", "restitution", "mindlin", "epsd2"]);
+    assert!(plain != damped && plain != jkr);
+    assert_eq!((plain.slots(), jkr.slots()), (6, 7));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Laws without a damping stage, with and without cohesion, on the batch kernel
+    /// against the per-pair pipeline, bit for bit (the lanes of the cohesion test).
+    #[test]
+    fn batch_kernel_without_damping_equals_pipeline(
+        rolling in 0usize..3,
+        cohesion in 0usize..3,
+        gamma in prop_oneof![Just(0.0), 1e-3f64..1.0],
+        k in 1e3f64..1e6,
+        mu in prop_oneof![0.0f64..1.2, 1e3f64..1e4],
+        mu_r in 0.0f64..0.3,
+        lanes in proptest::collection::vec(cohesion_lane(), LANES),
+    ) {
+        let pair = soft_pair(0.5, mu, mu_r);
+        let law = undamped_law(rolling, cohesion, gamma, k, &pair);
+        prop_assert!(law.batch_params().is_some(), "the law batches");
+        let scale_gamma = if gamma > 0.0 { gamma } else { 0.1 };
+        check_cohesion(&law, scale_gamma, &lanes, 1e-7, 1e-7)?;
+        check_cohesion(&law, scale_gamma, &lanes, 1e-7, 0.0)?;
+    }
+}
