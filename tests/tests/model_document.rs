@@ -378,3 +378,35 @@ fn particles_that_leave_the_domain_are_removed_and_counted_when_asked() {
     assert_eq!(exp.simulation().particles().len() as u64 + gone, 60);
     assert!(exp.simulation().particles().pos.iter().all(|x| exp.simulation().domain().contains(x)));
 }
+
+#[test]
+fn a_cohesionless_fill_branches_into_runs_with_surface_energy() {
+    // The fill-once pattern of the surface-energy sweep: the JKR law with gamma = 0
+    // reaches no further than touching; a branch with gamma > 0 holds contacts apart,
+    // so its pair list must be rebuilt with the longer reach.
+    let with_jkr = |dir: &Path, gamma: f64| {
+        let text = PILE.replace(
+            "rolling = { model = \"epsd2\" }",
+            &format!("rolling = {{ model = \"epsd2\" }}\ncohesion = {{ model = \"jkr\", surface_energy = {gamma} }}"),
+        );
+        let mut m = Model::from_toml(&text, dir, &registry()).unwrap();
+        m.set_value("output.dir", toml::Value::String(dir.display().to_string())).unwrap();
+        m.set("output.every", 0.0).unwrap();
+        m
+    };
+    let dir = temp("jkr-fill");
+    let mut fill = Experiment::new(with_jkr(&dir, 0.0)).unwrap();
+    fill.run(|_, _| {}).unwrap();
+    let out = temp("jkr-branch");
+    let mut sticky = Experiment::new(with_jkr(&out, 0.5)).unwrap();
+    sticky.branch(&dir.join("after-fill.ckpt")).unwrap();
+    assert!(sticky.simulation().neighbour_search().reach > 0.0);
+    sticky.run(|_, _| {}).unwrap();
+    assert_ne!(sticky.simulation().particles().pos, fill.simulation().particles().pos);
+    // The same branch with gamma = 0 repeats the fill's own run, bit for bit.
+    let out0 = temp("jkr-branch-0");
+    let mut plain = Experiment::new(with_jkr(&out0, 0.0)).unwrap();
+    plain.branch(&dir.join("after-fill.ckpt")).unwrap();
+    plain.run(|_, _| {}).unwrap();
+    assert_eq!(plain.simulation().particles().pos, fill.simulation().particles().pos);
+}

@@ -112,9 +112,18 @@ impl Simulation {
             err(format!("the payload does not decode as a checkpoint of format version {}: {e}; {DAMAGED}", format::VERSION))
         })?;
         drop(bytes);
-        self.check_checkpoint(&c).map_err(|m| err(format!("{m}; {DAMAGED}")))?;
+        // A branch's laws may reach further or less far (another surface energy): its
+        // pair list is rebuilt with this scene's reach once the state is in.
+        let reach = self.search.reach;
+        self.check_checkpoint(&c, same_scene).map_err(|m| err(format!("{m}; {DAMAGED}")))?;
         self.restore_provider_states(&c).map_err(err)?;
         self.commit_checkpoint(c);
+        if self.search.reach != reach {
+            self.search.reach = reach;
+            let pool = self.pool.clone();
+            pool.install(|| self.rebuild(None)).map_err(|e| err(format!("rebuilding the pair list for this model's reach: {e}")))?;
+            self.next_far = None;
+        }
         Ok(())
     }
 
@@ -149,8 +158,9 @@ impl Simulation {
     /// particles ([`Particles::check`]), time step (positive, finite, within the stable
     /// limit as [`set_dt`](Self::set_dt) requires), time and step, neighbour search and
     /// pair list, contact histories and marks, predicted velocities, energy accounts and
-    /// the frame series. Never panics; the message names the field.
-    fn check_checkpoint(&self, c: &Checkpoint) -> Result<(), String> {
+    /// the frame series. Never panics; the message names the field. A checkpoint of
+    /// another model (`same_scene` false, a branch) may hold another reach.
+    fn check_checkpoint(&self, c: &Checkpoint, same_scene: bool) -> Result<(), String> {
         let p = &c.particles;
         p.check(self.ntypes)?;
         let n = p.len();
@@ -186,7 +196,7 @@ impl Simulation {
         }
 
         let s = &c.search;
-        if s.skin.to_bits() != self.search.skin.to_bits() || s.reach.to_bits() != self.search.reach.to_bits() {
+        if s.skin.to_bits() != self.search.skin.to_bits() || (same_scene && s.reach.to_bits() != self.search.reach.to_bits()) {
             return Err(format!(
                 "neighbour search skin {:e} m / reach {:e} m differ from this scene's {:e} m / {:e} m",
                 s.skin, s.reach, self.search.skin, self.search.reach
