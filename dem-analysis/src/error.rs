@@ -55,6 +55,18 @@ pub enum AnalysisError {
         /// How to fix it (usually a configuration field to change).
         fix: String,
     },
+    /// One flank of a stacking-angle silhouette could not be measured.
+    #[error("stacking angle, silhouette viewed from {view_deg} deg, {side} flank: {problem}; {fix}")]
+    Silhouette {
+        /// Azimuth of the camera \[degrees\].
+        view_deg: f64,
+        /// `left` or `right` (as the camera sees it), or `both`.
+        side: String,
+        /// What went wrong.
+        problem: String,
+        /// How to fix it.
+        fix: String,
+    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

@@ -5,10 +5,12 @@
 //! [`dem_core::Snapshot`] only, so a pile or a curve from another code (EDEM, LIGGGHTS), a
 //! scan or a lab (CSV) goes through the same functions as our own results.
 //!
-//! - [`stacking`]: the stacking (repose) angle by radial slices, the study's method:
-//!   slices every 60 degrees through the pile axis, the highest particle surface per
-//!   radial bin, a least-squares line (faer) over the flank, per-slice angle, R^2, mean and
-//!   spread.
+//! - [`stacking`]: the stacking (repose) angle by the study's two estimators: radial
+//!   slices every 60 degrees through the pile axis (its simulated side) and the left and
+//!   right flanks of three side silhouettes 120 degrees apart (its photographs); in both
+//!   the flank is detected between toe and shoulder and fitted by a least-squares line
+//!   (faer); per-slice/per-line angle, R^2, top radius and height, mean and spread;
+//!   [`stacking::measure_both`] gives both side by side with a report.
 //! - [`curve`]: load-displacement curves from wall force records: resampling, peak load,
 //!   initial stiffness, sharp load drops, work.
 //! - [`breaks`]: bond breaks per group over time and the order in which groups break.
@@ -39,7 +41,8 @@
 //! }
 //! let n = pos.len();
 //! let pile = dem_core::Snapshot::from_positions(pos, vec![r; n]);
-//! let angle = stacking::measure(&pile, &stacking::StackingConfig::default()).unwrap();
+//! let config = stacking::StackingConfig { axis: Some([0.0, 0.0]), ..Default::default() };
+//! let angle = stacking::measure(&pile, &config).unwrap();
 //! assert!((angle.mean_deg - 25.0).abs() < 1e-6);
 //!
 //! // The study's measured mean, compared with the simulated pile.

@@ -126,4 +126,43 @@ impl Pile {
         // n >= 1: the highest particle is always inside the band.
         [sx / n.max(1) as f64, sy / n.max(1) as f64]
     }
+
+    /// The pile axis found from the top of the pile's height map (the default rule).
+    ///
+    /// Method: the plan is cut into square columns one mean particle diameter wide; each
+    /// column's surface is the highest particle top among the particles centred in it, at
+    /// that particle's `x, y`. The columns whose surface lies within the top band (the
+    /// upper `band_fraction` of the pile height, but at least two mean diameters, the
+    /// roughness of a loose top) form the top region, and the axis is the mean `x, y` of
+    /// their surface particles: the area centroid of the top. A flat plateau left by a
+    /// lifted tube is a disc centred on the tube axis, so the centroid lands on it however
+    /// the plateau's particles are stacked underneath (the particle centroid of
+    /// [`Pile::find_axis`] weighs a column by how many particles it holds, so a denser or
+    /// thicker part of the top pulls it); on a cone the region shrinks onto the apex.
+    pub fn find_axis_top_area(&self, base_height: f64, band_fraction: f64) -> [f64; 2] {
+        let ext = self.extent();
+        let cell = 2.0 * ext.mean_radius;
+        let mut columns: std::collections::BTreeMap<(i64, i64), (f64, [f64; 2])> = Default::default();
+        for (p, &r) in self.position.iter().zip(&self.radius) {
+            let key = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+            let top = p[2] + r;
+            let e = columns.entry(key).or_insert((f64::NEG_INFINITY, [p[0], p[1]]));
+            if top > e.0 {
+                *e = (top, [p[0], p[1]]);
+            }
+        }
+        let height = (ext.top_height - base_height).max(0.0);
+        let band = (band_fraction * height).max(2.0 * cell);
+        let level = ext.top_height - band;
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+        for (top, xy) in columns.values() {
+            if *top >= level {
+                sx += xy[0];
+                sy += xy[1];
+                n += 1;
+            }
+        }
+        // n >= 1: the column of the highest particle is always in the band.
+        [sx / n.max(1) as f64, sy / n.max(1) as f64]
+    }
 }

@@ -16,6 +16,7 @@ use crate::compare::Comparison;
 use crate::curve::{Curve, CurveAnalysis};
 use crate::error::{AnalysisError, Result};
 use crate::stacking::StackingResult;
+use crate::stacking::silhouette::SilhouetteResult;
 
 /// Most particles drawn in a top view; larger piles are thinned evenly to keep the SVG
 /// small.
@@ -41,12 +42,23 @@ fn height_colour(t: f64) -> RGBColor {
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-fn draw_slice(area: &Area<'_>, s: &crate::stacking::SliceResult, base: f64) -> Result<()> {
-    let what = "stacking profiles";
-    let (x0, x1) = range(s.contour.iter().map(|p| p.radial).chain([0.0]));
-    let (y0, y1) = range(s.contour.iter().map(|p| p.height).chain([base]));
+/// One profile panel: points `(radius, height, in_fit)`, the fitted line over its window,
+/// and the top level out to the top radius (dashed grey).
+struct Panel<'a> {
+    caption: String,
+    points: Vec<(f64, f64, bool)>,
+    fit: &'a crate::stacking::LineFit,
+    window: [f64; 2],
+    top_radius: f64,
+    top_height_abs: f64,
+    base: f64,
+}
+
+fn draw_panel(area: &Area<'_>, p: &Panel<'_>, what: &str) -> Result<()> {
+    let (x0, x1) = range(p.points.iter().map(|q| q.0).chain([0.0]));
+    let (y0, y1) = range(p.points.iter().map(|q| q.1).chain([p.base]));
     let mut chart = ChartBuilder::on(area)
-        .caption(format!("{} deg: {:.2} deg (R2 = {:.3})", s.azimuth_deg, s.angle_deg, s.fit.r_squared), ("sans-serif", 15))
+        .caption(&p.caption, ("sans-serif", 15))
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(50)
@@ -61,55 +73,119 @@ fn draw_slice(area: &Area<'_>, s: &crate::stacking::SliceResult, base: f64) -> R
         .draw()
         .map_err(|e| AnalysisError::plot(what, e))?;
     chart
-        .draw_series(s.contour.iter().map(|p| {
-            let c = if p.in_fit { BLUE.filled() } else { RGBColor(170, 170, 170).filled() };
-            Circle::new((p.radial, p.height), 2, c)
+        .draw_series(p.points.iter().map(|&(x, y, fit)| {
+            let c = if fit { BLUE.filled() } else { RGBColor(170, 170, 170).filled() };
+            Circle::new((x, y), 2, c)
         }))
         .map_err(|e| AnalysisError::plot(what, e))?;
-    let f = |x: f64| s.fit.intercept + s.fit.slope * x;
+    if p.top_radius > 0.0 {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.0, p.top_height_abs), (p.top_radius, p.top_height_abs)],
+                4,
+                3,
+                RGBColor(90, 90, 90).stroke_width(1),
+            ))
+            .map_err(|e| AnalysisError::plot(what, e))?;
+    }
+    let f = |x: f64| p.fit.intercept + p.fit.slope * x;
     chart
-        .draw_series(LineSeries::new([(s.window[0], f(s.window[0])), (s.window[1], f(s.window[1]))], RED.stroke_width(2)))
+        .draw_series(LineSeries::new([(p.window[0], f(p.window[0])), (p.window[1], f(p.window[1]))], RED.stroke_width(2)))
         .map_err(|e| AnalysisError::plot(what, e))?;
     Ok(())
 }
 
-/// Each slice's contour (fitted points blue, others grey) and fitted line (red), one
-/// panel per slice, as the study's Fig. 10/11 show them.
-pub fn stacking_profiles_svg(result: &StackingResult) -> Result<String> {
-    let n = result.slices.len().max(1);
+fn panels_svg(panels: &[Panel<'_>], what: &str) -> Result<String> {
+    let n = panels.len().max(1);
     let cols = n.min(3);
     let rows = n.div_ceil(cols);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (360 * cols as u32, 280 * rows as u32)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| AnalysisError::plot("stacking profiles", e))?;
-        let panels = root.split_evenly((rows, cols));
-        for (area, s) in panels.iter().zip(&result.slices) {
-            draw_slice(area, s, result.base_height)?;
+        root.fill(&WHITE).map_err(|e| AnalysisError::plot(what, e))?;
+        let areas = root.split_evenly((rows, cols));
+        for (area, p) in areas.iter().zip(panels) {
+            draw_panel(area, p, what)?;
         }
-        root.present().map_err(|e| AnalysisError::plot("stacking profiles", e))?;
+        root.present().map_err(|e| AnalysisError::plot(what, e))?;
     }
     Ok(svg)
+}
+
+/// Each slice's contour (fitted points blue, others grey), fitted line (red) and top
+/// level out to the top radius (dashed), one panel per slice, as the study's Fig. 10/11
+/// show them.
+pub fn stacking_profiles_svg(result: &StackingResult) -> Result<String> {
+    let panels: Vec<Panel<'_>> = result
+        .slices
+        .iter()
+        .map(|s| Panel {
+            caption: format!("{} deg: {:.2} deg (R2 = {:.3})", s.azimuth_deg, s.angle_deg, s.fit.r_squared),
+            points: s.contour.iter().map(|p| (p.radial, p.height, p.in_fit)).collect(),
+            fit: &s.fit,
+            window: s.window,
+            top_radius: s.top_radius,
+            top_height_abs: result.base_height + s.top_height,
+            base: result.base_height,
+        })
+        .collect();
+    panels_svg(&panels, "stacking profiles")
+}
+
+/// Each silhouette half-profile with its flank line, one panel per flank (left and right
+/// of each view), as the study's Fig. 10 shows the photographs' outlines.
+pub fn silhouette_profiles_svg(result: &SilhouetteResult) -> Result<String> {
+    let panels: Vec<Panel<'_>> = result
+        .lines
+        .iter()
+        .map(|l| Panel {
+            caption: format!("{}: {:.2} deg (R2 = {:.3})", l.label(), l.angle_deg, l.fit.r_squared),
+            points: l.profile.iter().map(|p| (p.radial, p.height, p.in_fit)).collect(),
+            fit: &l.fit,
+            window: l.window,
+            top_radius: l.top_radius,
+            top_height_abs: result.base_height + l.top_height,
+            base: result.base_height,
+        })
+        .collect();
+    panels_svg(&panels, "silhouette profiles")
 }
 
 /// A top view of the pile (particles coloured by height, blue low to red high) with the
 /// slice directions drawn from the axis out to each slice's toe radius.
 pub fn stacking_top_view_svg(pile: &Snapshot, result: &StackingResult) -> Result<String> {
-    let what = "stacking top view";
     let stride = pile.position.len().div_ceil(TOP_VIEW_MAX_PARTICLES).max(1);
-    let (xa, xb) = range(pile.position.iter().map(|p| p[0]));
-    let (ya, yb) = range(pile.position.iter().map(|p| p[1]));
+    let points: Vec<[f64; 3]> = pile.position.iter().step_by(stride).copied().collect();
+    stacking_top_view_points_svg(&points, result, None)
+}
+
+/// The top view from particle centres `points` (drawn as given; thin them beforehand):
+/// slice directions out to each slice's toe radius (black, labelled with the angle), each
+/// slice's top radius (a black dot), and, with a silhouette result, the directions its
+/// flank lines face out to their toe radii (dashed green, labelled).
+pub fn stacking_top_view_points_svg(points: &[[f64; 3]], result: &StackingResult, silhouette: Option<&SilhouetteResult>) -> Result<String> {
+    let what = "stacking top view";
+    let [ax, ay] = result.axis;
+    let reach = result.slices.iter().map(|s| s.toe_radius).chain(silhouette.iter().flat_map(|v| v.lines.iter().map(|l| l.toe_radius)));
+    let ends: Vec<[f64; 2]> =
+        reach.map(|r| [ax + r, ay + r]).chain(result.slices.iter().map(|s| [ax - s.toe_radius, ay - s.toe_radius])).collect();
+    let (xa, xb) = range(points.iter().map(|p| p[0]).chain(ends.iter().map(|e| e[0])));
+    let (ya, yb) = range(points.iter().map(|p| p[1]).chain(ends.iter().map(|e| e[1])));
     // Square axes so angles look right.
     let half = 0.5 * (xb - xa).max(yb - ya);
     let (cx, cy) = (0.5 * (xa + xb), 0.5 * (ya + yb));
-    let (zlo, zhi) = pile.position.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[2]), b.max(p[2])));
+    let (zlo, zhi) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[2]), b.max(p[2])));
     let span = (zhi - zlo).max(f64::MIN_POSITIVE);
+    let caption = match silhouette {
+        Some(v) => format!("top view: slices {:.2} deg, silhouettes {:.2} deg", result.mean_deg, v.mean_deg),
+        None => format!("top view: mean {:.2} deg, std {:.2} deg", result.mean_deg, result.std_deg),
+    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (620, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| AnalysisError::plot(what, e))?;
         let mut chart = ChartBuilder::on(&root)
-            .caption(format!("top view: mean {:.2} deg, std {:.2} deg", result.mean_deg, result.std_deg), ("sans-serif", 18))
+            .caption(caption, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
@@ -117,18 +193,35 @@ pub fn stacking_top_view_svg(pile: &Snapshot, result: &StackingResult) -> Result
             .map_err(|e| AnalysisError::plot(what, e))?;
         chart.configure_mesh().x_desc("x [m]").y_desc("y [m]").draw().map_err(|e| AnalysisError::plot(what, e))?;
         chart
-            .draw_series(
-                pile.position.iter().step_by(stride).map(|p| Circle::new((p[0], p[1]), 2, height_colour((p[2] - zlo) / span).filled())),
-            )
+            .draw_series(points.iter().map(|p| Circle::new((p[0], p[1]), 2, height_colour((p[2] - zlo) / span).filled())))
             .map_err(|e| AnalysisError::plot(what, e))?;
         for s in &result.slices {
             let [ux, uy] = crate::stacking::slices::direction(s.azimuth_deg);
-            let [ax, ay] = result.axis;
             let end = (ax + ux * s.toe_radius, ay + uy * s.toe_radius);
             chart.draw_series(LineSeries::new([(ax, ay), end], BLACK.stroke_width(2))).map_err(|e| AnalysisError::plot(what, e))?;
             chart
+                .draw_series(std::iter::once(Circle::new((ax + ux * s.top_radius, ay + uy * s.top_radius), 4, BLACK.filled())))
+                .map_err(|e| AnalysisError::plot(what, e))?;
+            chart
                 .draw_series(std::iter::once(Text::new(format!("{} deg: {:.1}", s.azimuth_deg, s.angle_deg), end, ("sans-serif", 13))))
                 .map_err(|e| AnalysisError::plot(what, e))?;
+        }
+        if let Some(v) = silhouette {
+            let green = RGBColor(0, 140, 60);
+            for l in &v.lines {
+                let [ux, uy] = crate::stacking::slices::direction(l.facing_deg);
+                let end = (ax + ux * l.toe_radius, ay + uy * l.toe_radius);
+                chart
+                    .draw_series(DashedLineSeries::new([(ax, ay), end], 6, 4, green.stroke_width(2)))
+                    .map_err(|e| AnalysisError::plot(what, e))?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("{}: {:.1}", l.label(), l.angle_deg),
+                        end,
+                        ("sans-serif", 11).into_font().color(&green),
+                    )))
+                    .map_err(|e| AnalysisError::plot(what, e))?;
+            }
         }
         root.present().map_err(|e| AnalysisError::plot(what, e))?;
     }

@@ -1,28 +1,58 @@
-//! Stacking (repose) angle of a particle pile by radial slices, the study's method.
+//! Stacking (repose) angle of a particle pile, by the study's two estimators.
 //!
-//! The study (banana-straw DEM, Sec. 4) cut the simulated pile with radial measurement
-//! slices every 60 degrees, fitted a straight line to each slice's surface contour and
-//! averaged the slice angles; its physical experiment did the same on photographs. The
-//! reference notes (surface-profile fit, Sec. 6) describe the deterministic version used
-//! here:
+//! The study (banana-straw DEM, Sec. 4) measured its simulated piles by radial slices
+//! every 60 degrees (a straight line fitted to each slice's surface contour, the slice
+//! angles averaged) and its physical piles by three photographs 120 degrees apart (a line
+//! fitted to the left and the right flank of each outline, six lines averaged). Both are
+//! here, so model and measurement can be read the same way:
 //!
-//! 1. **Axis and base.** The pile axis is given or found from the crest
-//!    ([`Pile::find_axis`]); the base is given or taken as the lowest particle bottom.
+//! - [`measure`] (this module): **radial slices**, the simulated side;
+//! - [`silhouette::measure`]: **silhouettes**, the photographs; see [`silhouette`];
+//! - [`measure_both`] runs both and gives the table rows, the `mean: X deg` line and the
+//!   report files ([`both`]).
+//!
+//! # Radial slices
+//!
+//! 1. **Axis and base.** The pile axis is given (`axis`) or found from the data
+//!    ([`AxisRule::TopArea`], default: the area centroid of the top of the height map,
+//!    [`Pile::find_axis_top_area`]; [`AxisRule::CrestParticles`] is the older particle
+//!    centroid near the crest); the base is given or taken as the lowest particle bottom.
 //! 2. **Slices** ([`slices`]): the particles whose centres lie in a vertical half-band of
 //!    set thickness starting at the axis, at each azimuth (default 0, 60, ..., 300).
 //! 3. **Contour** ([`contour`]): per radial bin the highest point of the slice's particle
 //!    silhouette ([`ContourRule::Envelope`], default), or the top or centre of the
 //!    highest particle centred in the bin.
-//! 4. **Flank window**: the straight part of the flank, between an inner fraction (which
-//!    excludes the crest plateau) and an outer fraction (which excludes the toe) of the
-//!    slice's toe radius, or between two fractions of the crest height.
-//!    The toe radius is where the contour, walking outward from the crest, first comes
-//!    down to `toe_height` above the base (one loose layer lying on the plate). Only points
-//!    outward of the crest (the highest contour point) are fitted.
-//! 5. **Fit** ([`fit`]): least-squares line `height = a + b * radius`; the slice angle is
-//!    `atan(-b)` in degrees, reported with R^2 and the standard error of the angle.
+//! 4. **Flank** ([`FlankWindow`]). Default [`FlankWindow::Detect`]: the flank between the
+//!    shoulder (where the contour bends onto the top) and the toe (where it bends onto the
+//!    plate or an apron), found by a continuous three-piece least-squares fit (horizontal
+//!    top, straight flank, horizontal toe) with the breakpoints searched exhaustively, then
+//!    trimmed by an edge margin at both ends ([`flank`] has the details). It follows the
+//!    flank on low heaps, cones, flat-topped cohesive piles and steep columns alike and
+//!    reports the top's radius and height. The older windows stay available: a fixed
+//!    fraction of the toe radius ([`FlankWindow::Radius`], the former default, which on a
+//!    flat-topped pile fits mostly the top and reads far low: 13.9 instead of 30 degrees
+//!    on the test frustum) or of the crest height ([`FlankWindow::Height`]); there the toe
+//!    radius is where the contour, walking outward from the crest, first comes down to
+//!    `toe_height` above the base, and only points outward of the crest are fitted.
+//! 5. **Fit** ([`fit`]): least-squares line `height = a + b * radius` through the flank
+//!    points; the slice angle is `atan(-b)` in degrees, reported with R^2 and the
+//!    standard error of the angle.
 //! 6. **Summary**: the mean and sample standard deviation over the slices (the study
-//!    reports the mean as "the stacking angle").
+//!    reports the mean as "the stacking angle"), and the mean top radius and height.
+//!
+//! # Slices or silhouettes
+//!
+//! A slice sees one azimuth's contour: the surface in a band two diameters wide through
+//! the axis. A silhouette sees the outermost envelope of a whole half-space: at each
+//! image position the highest particle anywhere along the line of sight. On an
+//! axisymmetric pile both read the meridian profile and agree (within 0.5 degree on every
+//! test pile). On a rough or asymmetric pile they differ, and not by chance: every
+//! silhouette flank lies on or outside every profile behind it, so a lobe or a bump
+//! anywhere moves the outline out and the silhouette top reads wider and higher. On the
+//! test pile skewed as `30 + 10 cos(phi)` degrees the slices read their own azimuth's
+//! 40 ... 20 degrees, while the silhouette flanks facing 90 and 270 degrees read 28.0
+//! (the shallow side shows beside the 30 degree meridian) and those facing 30 and 330
+//! read 37.9. Compare a model with a measurement by the same estimator.
 //!
 //! ```
 //! use dem_analysis::stacking::{measure, StackingConfig};
@@ -40,13 +70,19 @@
 //! }
 //! let n = pos.len();
 //! let pile = dem_core::Snapshot::from_positions(pos, vec![r; n]);
-//! let result = measure(&pile, &StackingConfig::default()).unwrap();
+//! // The axis is given: found from the data (the default) it lands within 0.1 mm of the
+//! // origin on this ray-built pile, which moves the angles by 1e-4 degree.
+//! let config = StackingConfig { axis: Some([0.0, 0.0]), ..Default::default() };
+//! let result = measure(&pile, &config).unwrap();
 //! assert_eq!(result.slices.len(), 6);
 //! assert!((result.mean_deg - 30.0).abs() < 1e-6);
 //! ```
 
+pub mod both;
 pub mod contour;
 pub mod fit;
+pub mod flank;
+pub mod silhouette;
 pub mod slices;
 
 use std::path::Path;
@@ -57,13 +93,24 @@ use serde::{Deserialize, Serialize};
 use crate::error::{AnalysisError, Result};
 use crate::measurement::{Observable, ObservableData};
 use crate::pile::Pile;
+pub use both::{AngleConfig, AngleTableRow, BothResult, measure_both, measure_both_file, table_rows, write_report};
 pub use contour::{ContourPoint, ContourRule};
 pub use fit::LineFit;
+pub use flank::FlankDetection;
+pub use silhouette::{SilhouetteConfig, SilhouetteResult};
 
 /// Which part of the contour counts as the straight flank.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "by", rename_all = "snake_case", deny_unknown_fields)]
 pub enum FlankWindow {
+    /// The flank detected between the toe and the shoulder by a three-piece (plateau,
+    /// flank, toe) least-squares fit, see [`flank`] (the default).
+    Detect {
+        /// Length along the flank dropped at each end of the detected flank \[m\].
+        /// Default: one mean particle diameter.
+        #[serde(default)]
+        edge_margin: Option<f64>,
+    },
     /// Points with `inner * toe_radius <= radius <= outer * toe_radius`, measured from the
     /// axis. Selecting on the independent variable keeps the slope unbiased by noise.
     Radius {
@@ -84,8 +131,21 @@ pub enum FlankWindow {
 
 impl Default for FlankWindow {
     fn default() -> Self {
-        FlankWindow::Radius { inner: 0.2, outer: 0.8 }
+        FlankWindow::Detect { edge_margin: None }
     }
+}
+
+/// How the pile axis is found when it is not given.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AxisRule {
+    /// Area centroid of the top of the pile's height map ([`Pile::find_axis_top_area`]):
+    /// each column of the surface counts once, however many particles it holds (the
+    /// default).
+    #[default]
+    TopArea,
+    /// Centroid of the particles near the crest ([`Pile::find_axis`], the older rule).
+    CrestParticles,
 }
 
 /// How to measure: slice directions and sizes, contour rule, flank window, axis and base.
@@ -104,8 +164,10 @@ pub struct StackingConfig {
     pub contour: ContourRule,
     /// The straight part of the flank that is fitted.
     pub flank: FlankWindow,
-    /// Pile axis `[x, y]` \[m\]; found from the crest when `None`.
+    /// Pile axis `[x, y]` \[m\]; found from the data by `axis_rule` when `None`.
     pub axis: Option<[f64; 2]>,
+    /// How the axis is found when `axis` is `None`.
+    pub axis_rule: AxisRule,
     /// Height of the base plate \[m\]; the lowest particle bottom when `None`.
     pub base_height: Option<f64>,
     /// Height band below the highest top, as a fraction of the pile height, whose particles
@@ -127,6 +189,7 @@ impl Default for StackingConfig {
             contour: ContourRule::default(),
             flank: FlankWindow::default(),
             axis: None,
+            axis_rule: AxisRule::default(),
             base_height: None,
             axis_band_fraction: 0.1,
             toe_height: None,
@@ -153,6 +216,9 @@ pub struct ResolvedConfig {
     pub toe_height: f64,
     /// Fewest fit points.
     pub min_fit_points: usize,
+    /// Edge margin of the detected flank \[m\] (0 unless the window is `detect`).
+    #[serde(default)]
+    pub edge_margin: f64,
 }
 
 /// One slice's measurement.
@@ -168,10 +234,20 @@ pub struct SliceResult {
     pub fit: LineFit,
     /// Radial range `[from, to]` of the flank window that was fitted \[m\].
     pub window: [f64; 2],
-    /// Toe radius of this slice \[m\].
+    /// Toe radius of this slice \[m\]: with the `detect` window where the fitted line
+    /// reaches the detected toe level, otherwise where the contour first comes down to
+    /// the toe height.
     pub toe_radius: f64,
     /// Highest contour height of this slice \[m\] (absolute).
     pub crest_height: f64,
+    /// Radius of the top \[m\]: where the fitted line reaches the top level (0 for a sharp
+    /// cone, the plateau radius for a flat-topped pile).
+    #[serde(default)]
+    pub top_radius: f64,
+    /// Height of the top above the base \[m\]: the plateau level of the three-piece fit
+    /// (`detect` window) or the crest height above the base (other windows).
+    #[serde(default)]
+    pub top_height: f64,
     /// Particles whose centres fall in the slice band.
     pub particles_in_slice: usize,
     /// The full contour, outward; `in_fit` marks the fitted points.
@@ -197,6 +273,12 @@ pub struct StackingResult {
     pub min_deg: f64,
     /// Largest slice angle \[degrees\].
     pub max_deg: f64,
+    /// Mean over the slices of the top radius \[m\].
+    #[serde(default)]
+    pub top_radius: f64,
+    /// Mean over the slices of the top height above the base \[m\].
+    #[serde(default)]
+    pub top_height: f64,
     /// One entry per azimuth, in the configured order.
     pub slices: Vec<SliceResult>,
     /// The configuration with defaults resolved.
@@ -241,6 +323,17 @@ impl StackingConfig {
             crate::error::check_finite(|| format!("stacking.azimuths_deg[{i}]"), *a)?;
         }
         match self.flank {
+            FlankWindow::Detect { edge_margin } => {
+                if let Some(m) = edge_margin
+                    && !(m.is_finite() && m >= 0.0)
+                {
+                    return Err(AnalysisError::invalid(
+                        "stacking.flank.edge_margin",
+                        format!("{m} is not a length of 0 or more"),
+                        "give the margin in metres (e.g. one particle diameter) or leave it out",
+                    ));
+                }
+            }
             FlankWindow::Radius { inner, outer } => {
                 check_fraction("inner", inner)?;
                 check_fraction("outer", outer)?;
@@ -294,6 +387,10 @@ impl StackingConfig {
             flank: self.flank,
             toe_height: positive("toe_height", self.toe_height, 1.5 * d)?,
             min_fit_points: self.min_fit_points,
+            edge_margin: match self.flank {
+                FlankWindow::Detect { edge_margin } => edge_margin.unwrap_or(d),
+                _ => 0.0,
+            },
         })
     }
 }
@@ -320,10 +417,7 @@ pub fn measure_pile(pile: &Pile, config: &StackingConfig) -> Result<StackingResu
     let ext = pile.extent();
     let rc = config.resolve(ext.mean_radius)?;
     let base = config.base_height.unwrap_or(ext.base_height);
-    let (axis, axis_found) = match config.axis {
-        Some(a) => (a, false),
-        None => (pile.find_axis(base, config.axis_band_fraction), true),
-    };
+    let (axis, axis_found) = resolve_axis(pile, config.axis, config.axis_rule, base, config.axis_band_fraction);
     let mut out = Vec::with_capacity(rc.azimuths_deg.len());
     for &az in &rc.azimuths_deg {
         out.push(measure_slice(pile, axis, base, az, &rc)?);
@@ -340,9 +434,20 @@ pub fn measure_pile(pile: &Pile, config: &StackingConfig) -> Result<StackingResu
         std_deg: var.sqrt(),
         min_deg: out.iter().map(|s| s.angle_deg).fold(f64::INFINITY, f64::min),
         max_deg: out.iter().map(|s| s.angle_deg).fold(f64::NEG_INFINITY, f64::max),
+        top_radius: out.iter().map(|s| s.top_radius).sum::<f64>() / n,
+        top_height: out.iter().map(|s| s.top_height).sum::<f64>() / n,
         slices: out,
         config: rc,
     })
+}
+
+/// The axis to use: the given one, or the one found by `rule`; the flag says "found".
+pub(crate) fn resolve_axis(pile: &Pile, given: Option<[f64; 2]>, rule: AxisRule, base: f64, band_fraction: f64) -> ([f64; 2], bool) {
+    match (given, rule) {
+        (Some(a), _) => (a, false),
+        (None, AxisRule::TopArea) => (pile.find_axis_top_area(base, band_fraction), true),
+        (None, AxisRule::CrestParticles) => (pile.find_axis(base, band_fraction), true),
+    }
 }
 
 fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedConfig) -> Result<SliceResult> {
@@ -372,6 +477,36 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
             "the slice holds no pile: check base_height and the axis, or lower toe_height",
         ));
     }
+    let crest_height = contour[crest].height;
+    if let FlankWindow::Detect { .. } = rc.flank {
+        let xs: Vec<f64> = contour.iter().map(|p| p.radial).collect();
+        let ys: Vec<f64> = contour.iter().map(|p| p.height - base).collect();
+        let d = flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin).map_err(|e| {
+            slice_err(
+                format!("flank detection on the {} contour point(s) failed: {}", contour.len(), e.0),
+                "use narrower bins (bin_width) or a thicker slice (slice_thickness), or check the axis and base",
+            )
+        })?;
+        for &i in &d.fit_indices {
+            contour[i].in_fit = true;
+        }
+        let mut fit = d.line;
+        fit.intercept += base;
+        let window = [xs[d.fit_indices[0]], xs[*d.fit_indices.last().unwrap_or(&0)]];
+        return Ok(SliceResult {
+            azimuth_deg: az,
+            angle_deg: (-fit.slope).atan().to_degrees(),
+            angle_std_error_deg: (fit.slope_std_error / (1.0 + fit.slope * fit.slope)).to_degrees(),
+            fit,
+            window,
+            toe_radius: d.toe_radius,
+            crest_height,
+            top_radius: d.top_radius,
+            top_height: d.top_height,
+            particles_in_slice: members.len(),
+            contour,
+        });
+    }
     let toe_index = contour
         .iter()
         .enumerate()
@@ -380,14 +515,13 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
         .map(|(i, _)| i - 1)
         .unwrap_or(contour.len() - 1);
     let toe_radius = contour[toe_index].radial;
-    let crest_height = contour[crest].height;
     let (lo, hi) = match rc.flank {
         FlankWindow::Radius { inner, outer } => (inner * toe_radius, outer * toe_radius),
-        FlankWindow::Height { .. } => (contour[crest].radial, toe_radius),
+        _ => (contour[crest].radial, toe_radius),
     };
     let (hmin, hmax) = match rc.flank {
-        FlankWindow::Radius { .. } => (f64::NEG_INFINITY, f64::INFINITY),
         FlankWindow::Height { lower, upper } => (base + lower * (crest_height - base), base + upper * (crest_height - base)),
+        _ => (f64::NEG_INFINITY, f64::INFINITY),
     };
     let mut xs = Vec::new();
     let mut ys = Vec::new();
@@ -409,11 +543,13 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
                 toe_radius,
                 rc.min_fit_points
             ),
-            "use narrower bins (bin_width), a thicker slice (slice_thickness) or a wider flank window",
+            "use narrower bins (bin_width), a thicker slice (slice_thickness), a wider flank window, or the detected flank (flank.by = \"detect\")",
         ));
     }
     let fit = fit::fit_line(&xs, &ys)?;
     let window = [xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max)];
+    // The top of a fixed window: the crest level, reached by the line at this radius.
+    let top_radius = if fit.slope < 0.0 { ((fit.intercept - crest_height) / -fit.slope).max(0.0) } else { 0.0 };
     Ok(SliceResult {
         azimuth_deg: az,
         angle_deg: (-fit.slope).atan().to_degrees(),
@@ -422,6 +558,8 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
         window,
         toe_radius,
         crest_height,
+        top_radius,
+        top_height: crest_height - base,
         particles_in_slice: members.len(),
         contour,
     })
