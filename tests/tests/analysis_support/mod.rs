@@ -173,6 +173,145 @@ impl ConeSpec {
     }
 }
 
+/// An axisymmetric pile of known geometry: a flat top of radius `top_radius` at `height`
+/// above the plate, and a straight flank of `angle_deg` down to the plate (a cone when
+/// `top_radius = 0`, a frustum otherwise), optionally ringed by a monolayer apron of
+/// loose particles lying on the plate around the toe.
+///
+/// Particles lie under the surface: a sphere centred at horizontal radius `s` with
+/// clearance `c` from the surface has its centre at
+/// `min(H - c, H + R_top tan(theta) - s tan(theta) - c / cos(theta))` above the plate
+/// (the clearance holds from both the plateau and the flank). Surface spheres have
+/// clearance `r` (tangent) plus `+- noise * r_mean`; a shell below them and a lattice
+/// fill the interior.
+#[derive(Clone, Debug)]
+pub struct PileSpec {
+    pub axis: [f64; 2],
+    pub base: f64,
+    /// Height of the top above the plate [m].
+    pub height: f64,
+    pub angle_deg: f64,
+    /// Radius of the flat top (the surface corner) [m].
+    pub top_radius: f64,
+    pub r_mean: f64,
+    pub r_spread: f64,
+    pub noise: f64,
+    pub attempts_per_site: f64,
+    /// Width of the apron ring beyond the toe [m] (0: none).
+    pub apron_width: f64,
+    pub seed: u64,
+}
+
+impl PileSpec {
+    /// A cone of 1 mm particles with a footprint radius of 100 particle radii.
+    pub fn cone(angle_deg: f64, seed: u64) -> Self {
+        let r_mean = 0.001;
+        PileSpec {
+            axis: [0.013, -0.021],
+            base: 0.05,
+            height: 100.0 * r_mean * angle_deg.to_radians().tan(),
+            angle_deg,
+            top_radius: 0.0,
+            r_mean,
+            r_spread: 0.2,
+            noise: 0.0,
+            attempts_per_site: 10.0,
+            apron_width: 0.0,
+            seed,
+        }
+    }
+
+    /// A frustum: flat top of radius `top_radius`, flank of `angle_deg` and height `height`.
+    pub fn frustum(angle_deg: f64, top_radius: f64, height: f64, seed: u64) -> Self {
+        PileSpec { top_radius, height, ..PileSpec::cone(angle_deg, seed) }
+    }
+
+    /// Radius where the flank meets the plate [m].
+    pub fn foot_radius(&self) -> f64 {
+        self.top_radius + self.height / self.angle_deg.to_radians().tan()
+    }
+
+    /// Highest centre height above the plate for a sphere at horizontal radius `s` with
+    /// clearance `c` from the surface.
+    fn centre_height(&self, s: f64, c: f64) -> f64 {
+        let th = self.angle_deg.to_radians();
+        let (t, cos) = (th.tan(), th.cos());
+        (self.height - c).min(self.height + self.top_radius * t - s * t - c / cos)
+    }
+
+    pub fn build(&self) -> Snapshot {
+        let mut rng = SplitMix64::new(self.seed);
+        let r_max = self.r_mean * (1.0 + self.r_spread);
+        let r_foot = self.foot_radius();
+        let mut grid = Grid::new(2.0 * r_max);
+        let mut pos: Vec<[f64; 3]> = Vec::new();
+        let mut rad: Vec<f64> = Vec::new();
+        // Steeper flanks have more surface per footprint area: scale the attempts.
+        let sites = (r_foot / self.r_mean).powi(2) / self.angle_deg.to_radians().cos();
+        let attempts = (self.attempts_per_site * sites) as usize;
+        let shell = 4.0 * self.r_mean;
+        for pass in 0..2 {
+            for _ in 0..attempts {
+                let x = rng.range(-r_foot, r_foot);
+                let y = rng.range(-r_foot, r_foot);
+                let r = self.r_mean * (1.0 + self.r_spread * rng.range(-1.0, 1.0));
+                let extra = if pass == 0 { 0.0 } else { rng.range(0.0, shell) };
+                let c = r + extra + self.noise * self.r_mean * rng.range(-1.0, 1.0);
+                let s = (x * x + y * y).sqrt();
+                let zc = self.centre_height(s, c);
+                if zc - r < 0.0 {
+                    continue;
+                }
+                let p = [self.axis[0] + x, self.axis[1] + y, self.base + zc];
+                if grid.overlaps(&pos, &rad, p, r) {
+                    continue;
+                }
+                grid.insert(pos.len(), p);
+                pos.push(p);
+                rad.push(r);
+            }
+        }
+        // Interior lattice, clear of the shell.
+        let a = 2.2 * r_max;
+        let clear = shell + 2.0 * r_max + self.noise * self.r_mean;
+        let n = (r_foot / a).ceil() as i64;
+        let nz = (self.height / a).ceil() as i64;
+        for i in -n..=n {
+            for j in -n..=n {
+                let (x, y) = (i as f64 * a, j as f64 * a);
+                let s = (x * x + y * y).sqrt();
+                for k in 0..=nz {
+                    let r = self.r_mean * (1.0 + self.r_spread * rng.range(-1.0, 1.0));
+                    let zc = r_max + k as f64 * a;
+                    if zc <= self.centre_height(s, clear + r) && zc - r >= 0.0 {
+                        grid.insert(pos.len(), [self.axis[0] + x, self.axis[1] + y, self.base + zc]);
+                        pos.push([self.axis[0] + x, self.axis[1] + y, self.base + zc]);
+                        rad.push(r);
+                    }
+                }
+            }
+        }
+        // Apron: one layer on the plate from just inside the toe out to apron_width beyond.
+        if self.apron_width > 0.0 {
+            let (s0, s1) = (r_foot - 10.0 * self.r_mean, r_foot + self.apron_width);
+            let tries = (self.attempts_per_site * (s1 * s1 - s0 * s0) / (self.r_mean * self.r_mean)) as usize;
+            for _ in 0..tries {
+                let phi = rng.range(0.0, std::f64::consts::TAU);
+                let s = (s0 * s0 + rng.uniform() * (s1 * s1 - s0 * s0)).sqrt();
+                let r = self.r_mean * (1.0 + self.r_spread * rng.range(-1.0, 1.0));
+                let p = [self.axis[0] + s * phi.cos(), self.axis[1] + s * phi.sin(), self.base + r];
+                if grid.overlaps(&pos, &rad, p, r) {
+                    continue;
+                }
+                grid.insert(pos.len(), p);
+                pos.push(p);
+                rad.push(r);
+            }
+        }
+        Snapshot::from_positions(pos, rad)
+    }
+}
+
 /// A hash grid for the overlap test of the sequential adsorption.
 struct Grid {
     cell: f64,
