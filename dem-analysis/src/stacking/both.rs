@@ -254,3 +254,23 @@ pub fn write_report(dir: &Path, result: &BothResult) -> Result<Vec<PathBuf>> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stacking::FlankWindow;
+
+    #[test]
+    fn config_reads_from_toml_old_windows_included() {
+        let c: AngleConfig =
+            toml::from_str("[slices]\nflank = { by = \"radius\", inner = 0.2, outer = 0.8 }\n[silhouette]\nviews_deg = [0, 90]\n").unwrap();
+        assert_eq!(c.slices.flank, FlankWindow::Radius { inner: 0.2, outer: 0.8 });
+        assert_eq!(c.silhouette.views_deg, vec![0.0, 90.0]);
+        let c: AngleConfig = toml::from_str("[slices.flank]\nby = \"detect\"\nedge_margin = 0.001\n").unwrap();
+        assert_eq!(c.slices.flank, FlankWindow::Detect { edge_margin: Some(0.001) });
+        let d: AngleConfig = toml::from_str("").unwrap();
+        assert_eq!(d, AngleConfig::default());
+        assert_eq!(d.slices.flank, FlankWindow::Detect { edge_margin: None });
+        assert!(toml::from_str::<AngleConfig>("[slices]\nflank_window = 1\n").is_err());
+    }
+}
