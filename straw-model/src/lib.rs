@@ -3,4 +3,5 @@
 // Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
 #![allow(rustdoc::broken_intra_doc_links)]
 
+pub mod pile;
 pub mod stem;

@@ -7,6 +7,8 @@
 //! generates the banana pseudostem (`stems/banana.toml`, see `straw_model::stem`) and
 //! writes it for ParaView, as CSV and as a LAMMPS data file.
 
+mod pile_cmd;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dem_core::model::{Experiment, Model, ModelRegistry};
@@ -62,6 +64,51 @@ enum Command {
     },
     /// List the registered contact effects with parameters, units and bounds.
     Effects,
+    /// The study's cylinder-lifting test: fill a tube, lift it, measure the pile by six radial slices.
+    Pile {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/pile")]
+        out: PathBuf,
+        /// JKR surface energy [J/m^2] (the path contact.default.cohesion.surface_energy).
+        #[arg(long)]
+        surface_energy: Option<f64>,
+        /// Set a parameter: PATH=VALUE; repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+        /// The global seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Resume from the checkpoint in the output directory.
+        #[arg(long)]
+        resume: bool,
+        /// Worker threads (0 = all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// The surface-energy sweep of the study's Table 3: one fill per seed, every value branched from it.
+    Sweep {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Surface energies: START:STOP:STEP or a comma list [J/m^2].
+        #[arg(long, default_value = "0:0.9:0.1")]
+        surface_energy: String,
+        /// Replicate seeds, comma-separated.
+        #[arg(long, default_value = "1")]
+        seeds: String,
+        /// Points run at once (default: the number of cores), one thread each.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Set a parameter of every point: PATH=VALUE; repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+    },
     /// Generate the pseudostem: print counts, bond lengths, memory and time; write VTK
     /// (+ .pvd), particles.csv, bonds.csv, a LAMMPS data file and a model document.
     Build {
@@ -142,6 +189,23 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Build { preset, stem, out, threads } => build_stem(&preset, stem.as_deref(), &out, threads),
+        Command::Pile { scene, out, surface_energy, set, seed, resume, threads } => {
+            let mut m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            if let Some(g) = surface_energy {
+                m.set(straw_model::pile::SURFACE_ENERGY, g)?;
+            }
+            if let Some(s) = seed {
+                m.set_seed(s)?;
+            }
+            if let Some(t) = threads {
+                m.set("run.threads", t as f64)?;
+            }
+            pile_cmd::run_pile(m, &out, resume)
+        }
+        Command::Sweep { scene, out, surface_energy, seeds, jobs, set } => {
+            let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            pile_cmd::run_sweep(m, &out, &surface_energy, &seeds, jobs)
+        }
         Command::Effects => {
             for e in registry().effects().iter() {
                 println!("{:<18} stage {:<10} {}", e.keyword, e.stage.keyword(), e.doc);

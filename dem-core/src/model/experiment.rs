@@ -248,7 +248,24 @@ impl Experiment {
 
     /// Runs the remaining stages, writing frames and checkpoints into the scene's
     /// `output.dir` (if any). `progress(sim, stage)` is called after every step.
-    pub fn run(&mut self, mut progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+    pub fn run(&mut self, progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+        self.run_through(None, progress)
+    }
+
+    /// Runs the remaining stages up to and including `last` (all when `None`): a fill
+    /// that other runs branch from stops after its fill.
+    pub fn run_through(&mut self, last: Option<&str>, mut progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+        let end = match last {
+            None => self.stages.len(),
+            Some(name) => {
+                1 + self.stages.iter().position(|s| s.name == name).ok_or_else(|| ConfigError::Unknown {
+                    field: "last stage".into(),
+                    what: "stage".into(),
+                    name: name.into(),
+                    known: self.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+                })?
+            }
+        };
         let out = self.sim.scene().output.clone();
         let dir = out.dir.as_ref().map(PathBuf::from);
         let started = std::time::Instant::now();
@@ -260,7 +277,7 @@ impl Experiment {
             self.sim.write_frame(d)?;
         }
         let removes = self.model.scene().remove.clone();
-        while self.state.stage < self.stages.len() {
+        while self.state.stage < end {
             let stage = self.stages[self.state.stage].clone();
             if !self.state.started {
                 self.start_stage(&stage)?;
