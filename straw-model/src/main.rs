@@ -88,6 +88,30 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// The stacking angle of any pile (particle CSV `id,x,y,z,radius` or a VTK frame), by radial slices and by three side views.
+    Angle {
+        /// The pile: CSV with a header, or a `.vtu` particle frame.
+        #[arg(long)]
+        particles: PathBuf,
+        /// Output directory for the table (CSV, JSON) and the SVGs.
+        #[arg(long, default_value = "out/angle")]
+        out: PathBuf,
+        /// Pile axis as X,Y [m] (default: found from the data).
+        #[arg(long, value_delimiter = ',', num_args = 2)]
+        axis: Option<Vec<f64>>,
+        /// Number of radial slices (default 6: 0, 60, ..., 300 degrees).
+        #[arg(long)]
+        slices: Option<usize>,
+        /// Full width of each slice [m] (default: two particle diameters).
+        #[arg(long)]
+        slice_width: Option<f64>,
+        /// Floor height [m] (default: the lowest particle bottom).
+        #[arg(long)]
+        floor: Option<f64>,
+        /// Leave out particles farther than this from the axis [m].
+        #[arg(long)]
+        apron: Option<f64>,
+    },
     /// The surface-energy sweep of the study's Table 3: one fill per seed, every value branched from it.
     Sweep {
         /// A pile document (default: the shipped scenes/pile.toml).
@@ -201,6 +225,10 @@ fn main() -> Result<()> {
                 m.set("run.threads", t as f64)?;
             }
             pile_cmd::run_pile(m, &out, resume)
+        }
+        Command::Angle { particles, out, axis, slices, slice_width, floor, apron } => {
+            let axis = axis.map(|a| [a[0], a[1]]);
+            pile_cmd::run_angle(&particles, &out, &pile_cmd::AngleOptions { axis, slices, slice_width, floor, apron })
         }
         Command::Sweep { scene, out, surface_energy, seeds, jobs, set } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;

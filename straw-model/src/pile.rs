@@ -9,7 +9,7 @@
 //! experiment of the study's Table 3 over surface energies, filling the tube once per
 //! seed and branching every surface energy from that settled fill.
 
-use dem_analysis::stacking::{StackingConfig, StackingResult};
+use dem_analysis::stacking::{AngleConfig, BothResult, SilhouetteConfig, StackingConfig};
 use dem_core::model::{Experiment, ExperimentSummary, Model, ModelRegistry};
 use dem_core::{ConfigError, RunError, Simulation, Snapshot};
 use serde::Serialize;
@@ -67,27 +67,30 @@ pub struct PileOutcome {
     /// The particles of the pile.
     #[serde(skip)]
     pub pile: Snapshot,
-    /// The stacking angle by radial slices.
-    pub angle: StackingResult,
+    /// The stacking angle by radial slices (`angle.slices`) and by the study's three
+    /// side views (`angle.silhouette`).
+    pub angle: BothResult,
     /// Particles removed beyond the apron cut (and leaving the domain).
     pub removed: u64,
 }
 
-/// How the pile is measured: six slices about the tube's axis on the plate
-/// (dem-analysis's defaults for everything else).
-pub fn stacking_config(model: &Model) -> StackingConfig {
-    let axis = model.get("wall.tube.shape.cylinder.point.0").ok().zip(model.get("wall.tube.shape.cylinder.point.1").ok());
-    StackingConfig {
-        axis: axis.map(|(x, y)| [x, y]),
-        base_height: model.get("wall.plate.shape.plane.point.2").ok(),
-        ..StackingConfig::default()
+/// How the pile is measured: six slices and three side views about the tube's axis,
+/// from the plate (dem-analysis's defaults for everything else: the flank detected
+/// between toe and shoulder).
+pub fn stacking_config(model: &Model) -> AngleConfig {
+    let axis =
+        model.get("wall.tube.shape.cylinder.point.0").ok().zip(model.get("wall.tube.shape.cylinder.point.1").ok()).map(|(x, y)| [x, y]);
+    let base_height = model.get("wall.plate.shape.plane.point.2").ok();
+    AngleConfig {
+        slices: StackingConfig { axis, base_height, ..StackingConfig::default() },
+        silhouette: SilhouetteConfig { axis, base_height, ..SilhouetteConfig::default() },
     }
 }
 
 /// Measures the pile of a finished simulation.
-pub fn measure(sim: &Simulation, config: &StackingConfig) -> Result<(Snapshot, StackingResult), RunError> {
+pub fn measure(sim: &Simulation, config: &AngleConfig) -> Result<(Snapshot, BothResult), RunError> {
     let pile = sim.particles().snapshot(sim.time());
-    let angle = dem_analysis::stacking::measure(&pile, config)
+    let angle = dem_analysis::stacking::measure_both(&pile, config)
         .map_err(|e| RunError::Config(ConfigError::invalid("pile", "measurement", e.to_string())))?;
     Ok((pile, angle))
 }
@@ -99,29 +102,14 @@ pub fn run_pile(exp: &mut Experiment, progress: impl FnMut(&Simulation, &str)) -
     Ok(PileOutcome { summary, pile, angle, removed: exp.simulation().removed_count() })
 }
 
-/// Writes a pile's results into `dir`: `pile.csv` (id,x,y,z,radius), `slices.csv`,
-/// `slices.json`, `slices.svg` (each slice's contour and fitted line), `top.svg`.
+/// Writes a pile's results into `dir`: `pile.csv` (id,x,y,z,radius) and the
+/// angle's table (CSV, JSON) and plots (slices, silhouettes, top view; SVG).
 pub fn write_pile(dir: &Path, outcome: &PileOutcome) -> Result<Vec<PathBuf>, RunError> {
     let out = |e: dem_analysis::AnalysisError| RunError::Config(ConfigError::invalid("pile output", dir.display(), e.to_string()));
-    let mut files = Vec::new();
     let csv = dir.join("pile.csv");
     dem_analysis::io::write_particles_csv(&outcome.pile, &csv).map_err(out)?;
-    files.push(csv);
-    let mut table = String::from("azimuth_deg,angle_deg,std_error_deg,r2,top_radius_m,top_height_m,toe_radius_m\n");
-    for s in &outcome.angle.slices {
-        table.push_str(&format!(
-            "{},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5}\n",
-            s.azimuth_deg, s.angle_deg, s.angle_std_error_deg, s.fit.r_squared, s.top_radius, s.top_height, s.toe_radius
-        ));
-    }
-    let json = serde_json::to_string_pretty(outcome).map_err(|e| RunError::Config(ConfigError::invalid("pile", "json", e.to_string())))?;
-    let svg = dem_analysis::plot::stacking_profiles_svg(&outcome.angle).map_err(out)?;
-    let top = dem_analysis::plot::stacking_top_view_svg(&outcome.pile, &outcome.angle).map_err(out)?;
-    for (name, text) in [("slices.csv", table), ("slices.json", json), ("slices.svg", svg), ("top.svg", top)] {
-        let path = dir.join(name);
-        dem_core::output::write_atomic(&path, text.as_bytes())?;
-        files.push(path);
-    }
+    let mut files = vec![csv];
+    files.extend(dem_analysis::stacking::write_report(dir, &outcome.angle).map_err(out)?);
     Ok(files)
 }
 
@@ -136,6 +124,8 @@ pub struct SweepPoint {
     pub slices_deg: Vec<f64>,
     /// Mean angle [deg] (NaN when the point failed).
     pub mean_deg: f64,
+    /// Mean of the six silhouette flank lines [deg] (NaN when the point failed).
+    pub silhouette_mean_deg: f64,
     /// Why the point failed, if it did.
     pub error: Option<String>,
     /// Wall-clock seconds of the point (its lift and settle).
@@ -198,8 +188,15 @@ pub fn sweep(
     let points = parallel(tasks.len(), jobs, |t| {
         let (s, value) = tasks[t];
         let started = std::time::Instant::now();
-        let mut point =
-            SweepPoint { surface_energy: value, seed: seeds[s], slices_deg: Vec::new(), mean_deg: f64::NAN, error: None, seconds: 0.0 };
+        let mut point = SweepPoint {
+            surface_energy: value,
+            seed: seeds[s],
+            slices_deg: Vec::new(),
+            mean_deg: f64::NAN,
+            silhouette_mean_deg: f64::NAN,
+            error: None,
+            seconds: 0.0,
+        };
         let run = || -> Result<PileOutcome, String> {
             let (fill_model, state) = fills[s].as_ref().map_err(|e| format!("the fill failed: {e}"))?;
             let mut m = fill_model.clone();
@@ -214,8 +211,9 @@ pub fn sweep(
         };
         match run() {
             Ok(o) => {
-                point.slices_deg = o.angle.slices.iter().map(|s| s.angle_deg).collect();
-                point.mean_deg = o.angle.mean_deg;
+                point.slices_deg = o.angle.slices.slices.iter().map(|s| s.angle_deg).collect();
+                point.mean_deg = o.angle.slices.mean_deg;
+                point.silhouette_mean_deg = o.angle.silhouette.mean_deg;
             }
             Err(e) => point.error = Some(e),
         }
@@ -259,7 +257,7 @@ pub fn sweep_table(points: &[SweepPoint]) -> String {
     let mut values: Vec<f64> = points.iter().map(|p| p.surface_energy).collect();
     values.dedup();
     let mut out = String::from(
-        "surface_energy_j_m2,slice_0,slice_60,slice_120,slice_180,slice_240,slice_300,mean_deg,seed_std_deg,seeds,failed,relative_error_pct,study_mean_deg\n",
+        "surface_energy_j_m2,slice_0,slice_60,slice_120,slice_180,slice_240,slice_300,mean_deg,seed_std_deg,silhouette_mean_deg,seeds,failed,relative_error_pct,study_mean_deg\n",
     );
     for v in values {
         let at: Vec<&SweepPoint> = points.iter().filter(|p| p.surface_energy == v).collect();
@@ -267,6 +265,8 @@ pub fn sweep_table(points: &[SweepPoint]) -> String {
         let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
         let std = if ok.len() > 1 { (ok.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (ok.len() - 1) as f64).sqrt() } else { 0.0 };
         let slices = at.iter().find(|p| p.error.is_none()).map(|p| p.slices_deg.clone()).unwrap_or_default();
+        let sil: Vec<f64> = at.iter().filter(|p| p.error.is_none()).map(|p| p.silhouette_mean_deg).collect();
+        let sil = if sil.is_empty() { String::new() } else { format!("{:.3}", sil.iter().sum::<f64>() / sil.len() as f64) };
         let slice = |k: usize| slices.get(k).map_or(String::new(), |a| format!("{a:.3}"));
         let study_mean = study
             .simulated
@@ -279,7 +279,7 @@ pub fn sweep_table(points: &[SweepPoint]) -> String {
             (format!("{mean:.3}"), format!("{:.3}", 100.0 * (mean - study.measured_mean_deg).abs() / study.measured_mean_deg))
         };
         out.push_str(&format!(
-            "{v},{},{},{},{},{},{},{mean_s},{std:.3},{},{},{err_s},{study_mean}\n",
+            "{v},{},{},{},{},{},{},{mean_s},{std:.3},{sil},{},{},{err_s},{study_mean}\n",
             slice(0),
             slice(1),
             slice(2),

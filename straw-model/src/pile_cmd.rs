@@ -47,10 +47,7 @@ pub fn run_pile(mut model: Model, out: &Path, resume: bool) -> Result<()> {
     let files = pile::write_pile(out, &outcome)?;
     let report = out.join("report.md");
     dem_core::output::write_atomic(&report, pile_report(&exp, &outcome).as_bytes())?;
-    for s in &outcome.angle.slices {
-        println!("slice {:>5.0} deg: {:6.2} deg", s.azimuth_deg, s.angle_deg);
-    }
-    println!("mean: {:.2} deg", outcome.angle.mean_deg);
+    print!("{}", dem_analysis::stacking::both::format_table(&outcome.angle));
     println!("removed beyond the apron cut: {}", outcome.removed);
     for f in files.iter().chain([&report]) {
         println!("wrote {}", f.display());
@@ -59,12 +56,13 @@ pub fn run_pile(mut model: Model, out: &Path, resume: bool) -> Result<()> {
 }
 
 fn pile_report(exp: &Experiment, o: &PileOutcome) -> String {
-    let a = &o.angle;
+    let a = &o.angle.slices;
     let mut t = format!(
-        "# Pile report\n\n**Stacking angle {:.1} deg** (mean of {} radial slices, spread {:.1} deg); the study measured {:.3} deg.\n\n",
+        "# Pile report\n\n**Stacking angle {:.1} deg** (mean of {} radial slices, spread {:.1} deg; {:.1} deg by the study's three side views); the study measured {:.3} deg.\n\n",
         a.mean_deg,
         a.slices.len(),
         a.std_deg,
+        o.angle.silhouette.mean_deg,
         pile::study_angles().measured_mean_deg
     );
     t.push_str(&format!(
@@ -85,7 +83,7 @@ fn pile_report(exp: &Experiment, o: &PileOutcome) -> String {
             1e3 * s.toe_radius
         ));
     }
-    t.push_str("\n![slices](slices.svg) ![top view](top.svg)\n\n## Run\n\n| stage | from [s] | to [s] | steps | ended by | removed |\n|---|---|---|---|---|---|\n");
+    t.push_str("\n![slices](stacking_slices.svg) ![silhouettes](stacking_silhouettes.svg) ![top view](stacking_top_view.svg)\n\n## Run\n\n| stage | from [s] | to [s] | steps | ended by | removed |\n|---|---|---|---|---|---|\n");
     for s in &o.summary.stages {
         let removed = s.removed.iter().map(|(r, n)| format!("{n} ({r})")).collect::<Vec<_>>().join(", ");
         t.push_str(&format!("| {} | {:.3} | {:.3} | {} | {} | {} |\n", s.name, s.start_time, s.end_time, s.steps, s.ended_by, removed));
@@ -174,4 +172,58 @@ fn sweep_svg(points: &[SweepPoint]) -> Result<String> {
         root.present()?;
     }
     Ok(svg)
+}
+
+/// Options of `straw angle`.
+pub struct AngleOptions {
+    /// Pile axis `x,y` [m] (found from the data when absent).
+    pub axis: Option<[f64; 2]>,
+    /// Number of radial slices, evenly spaced from 0 degrees.
+    pub slices: Option<usize>,
+    /// Full width of each slice [m].
+    pub slice_width: Option<f64>,
+    /// Height of the floor [m].
+    pub floor: Option<f64>,
+    /// Particles farther than this from the axis are left out [m].
+    pub apron: Option<f64>,
+}
+
+/// `straw angle`: the stacking angle of any pile (particle CSV or our VTK), by both
+/// estimators.
+pub fn run_angle(particles: &Path, out: &Path, o: &AngleOptions) -> Result<()> {
+    let mut snap = dem_analysis::io::read_particles(particles)?;
+    let mut config = dem_analysis::stacking::AngleConfig::default();
+    if let Some(n) = o.slices {
+        anyhow::ensure!((1..=360).contains(&n), "--slices {n}: give 1 to 360 slices");
+        config.slices.azimuths_deg = (0..n).map(|k| 360.0 * k as f64 / n as f64).collect();
+    }
+    config.slices.slice_thickness = o.slice_width;
+    for (axis, base) in
+        [(&mut config.slices.axis, &mut config.slices.base_height), (&mut config.silhouette.axis, &mut config.silhouette.base_height)]
+    {
+        *axis = o.axis;
+        *base = o.floor;
+    }
+    if let Some(r) = o.apron {
+        anyhow::ensure!(r > 0.0 && r.is_finite(), "--apron {r}: give a radius > 0 [m]");
+        let [cx, cy] = o.axis.unwrap_or_else(|| {
+            let n = snap.position.len().max(1) as f64;
+            [snap.position.iter().map(|p| p[0]).sum::<f64>() / n, snap.position.iter().map(|p| p[1]).sum::<f64>() / n]
+        });
+        let keep: Vec<usize> =
+            (0..snap.position.len()).filter(|&i| (snap.position[i][0] - cx).hypot(snap.position[i][1] - cy) <= r).collect();
+        let before = snap.position.len();
+        snap = dem_core::Snapshot::from_positions(
+            keep.iter().map(|&i| snap.position[i]).collect(),
+            keep.iter().map(|&i| snap.radius[i]).collect(),
+        );
+        println!("apron cut at {r} m: {} of {before} particles kept", snap.position.len());
+    }
+    let both = dem_analysis::stacking::measure_both(&snap, &config)?;
+    print!("{}", dem_analysis::stacking::both::format_table(&both));
+    for f in dem_analysis::stacking::write_report(out, &both)? {
+        println!("wrote {}", f.display());
+    }
+    println!("{}", both.mean_line());
+    Ok(())
 }
