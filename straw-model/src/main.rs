@@ -97,7 +97,7 @@ enum Command {
         #[arg(long, default_value = "out/angle")]
         out: PathBuf,
         /// Pile axis as X,Y [m] (default: found from the data).
-        #[arg(long, value_delimiter = ',', num_args = 2)]
+        #[arg(long, value_delimiter = ',')]
         axis: Option<Vec<f64>>,
         /// Number of radial slices (default 6: 0, 60, ..., 300 degrees).
         #[arg(long)]
@@ -227,7 +227,11 @@ fn main() -> Result<()> {
             pile_cmd::run_pile(m, &out, resume)
         }
         Command::Angle { particles, out, axis, slices, slice_width, floor, apron } => {
-            let axis = axis.map(|a| [a[0], a[1]]);
+            let axis = match axis.as_deref() {
+                None => None,
+                Some([x, y]) => Some([*x, *y]),
+                Some(other) => anyhow::bail!("--axis: give X,Y (two numbers), not {other:?}"),
+            };
             pile_cmd::run_angle(&particles, &out, &pile_cmd::AngleOptions { axis, slices, slice_width, floor, apron })
         }
         Command::Sweep { scene, out, surface_energy, seeds, jobs, set } => {
