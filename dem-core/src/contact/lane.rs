@@ -198,7 +198,7 @@ pub fn in_tangent_plane(x: f64, y: f64, z: f64, n: &Vec3) -> (f64, f64, f64) {
     let dot = nx * x + ny * y + nz * z;
     let (px, py, pz) = (x - nx * dot, y - ny * dot, z - nz * dot);
     let new = px * px + py * py + pz * pz;
-    let scale = (old / new).sqrt();
+    let scale = if old > 0.0 && new > 0.0 { (old / new).sqrt() } else { 1.0 };
     match (old > 0.0, new > 0.0) {
         (false, _) => (x, y, z),
         (true, false) => (px, py, pz),

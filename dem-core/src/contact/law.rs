@@ -1,5 +1,6 @@
 use super::batch::{BatchKernel, BatchParams, StageNames};
 use super::damping::restitution::RestitutionDamping;
+use super::lane::{LANE_SLOTS, LaneEffect, LaneLoad, LaneMode};
 use super::normal::hertz::HertzNormal;
 use super::rolling::constant_torque::ConstantTorqueRolling;
 use super::rolling::epsd2::Epsd2Rolling;
@@ -276,7 +277,31 @@ impl ContactLaw {
     pub fn evaluate(&self, k: &ContactKinematics, state: &mut [f64]) -> ContactLoad {
         let mut load = ContactLoad::default();
         if let Some(f) = &self.fast {
-            f.hertz.apply(k, &mut [], &mut load);
+            // The effects' `apply` in stage order, with their lane functions run on one
+            // `LaneLoad` while the contact is active (the same operations, without a
+            // conversion between stages).
+            let mode = LaneMode::PAIR;
+            let mut l = LaneLoad::default();
+            let mut none = [0.0; LANE_SLOTS];
+            f.hertz.lane(k, &mut none, &mut l, mode);
+            if l.active {
+                f.damping.lane(k, &mut none, &mut l, mode);
+                let mut s: [f64; LANE_SLOTS] = [state[0], state[1], state[2]];
+                f.tangential.lane(k, &mut s, &mut l, mode);
+                state[..3].copy_from_slice(&s);
+                match &f.rolling {
+                    FastRolling::None => {}
+                    FastRolling::ConstantTorque(r) => r.lane(k, &mut none, &mut l, mode),
+                    FastRolling::Epsd2(r) => {
+                        let mut s: [f64; LANE_SLOTS] = [state[3], state[4], state[5]];
+                        r.lane(k, &mut s, &mut l, mode);
+                        state[3..6].copy_from_slice(&s);
+                    }
+                }
+                l.store(&mut load);
+                return load;
+            }
+            l.store(&mut load);
             f.damping.apply(k, &mut [], &mut load);
             f.tangential.apply(k, &mut state[..3], &mut load);
             match &f.rolling {

@@ -99,7 +99,7 @@ impl LaneEffect for Epsd2Rolling {
         let m2 = mx * mx + my * my + mz * mz;
         // Fully mobilised: the spring is capped.
         let rolls = m2 > cap * cap;
-        let scale = if m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
+        let scale = if rolls && m2 > 0.0 { cap / m2.sqrt() } else { 0.0 };
         let (mx, my, mz) = if rolls { (mx * scale, my * scale, mz * scale) } else { (mx, my, mz) };
         // The work of the relative rolling (-M.w dt) that the spring does not keep is
         // lost to rolling friction: while mobilised, and the 1/2 k_r |w dt|^2 the

@@ -107,7 +107,9 @@ impl LaneEffect for MindlinTangential {
         let slides = f2 > cap * cap;
         // Sliding: scale onto the Coulomb cone and let the spring carry it (no dashpot).
         let sliding = mode.coulomb && slides;
-        let scale = if mode.coulomb && f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
+        // (Behind `sliding`, so that one contact at a time skips the square root and the
+        // division where it sticks.)
+        let scale = if sliding && f2 > 0.0 { cap / f2.sqrt() } else { 0.0 };
         let (fx, fy, fz) = if sliding { (fx * scale, fy * scale, fz * scale) } else { (fx, fy, fz) };
         let (sx, sy, sz) = match (sliding, stiffness > 0.0) {
             (false, _) => (sx, sy, sz),
