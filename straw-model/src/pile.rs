@@ -292,3 +292,48 @@ pub fn sweep_table(points: &[SweepPoint]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn registry() -> ModelRegistry {
+        let mut r = ModelRegistry::with_core();
+        dem_jkr::register(r.effects_mut());
+        dem_geometry::register(&mut r);
+        dem_bonds::register(&mut r);
+        r
+    }
+
+    #[test]
+    fn the_shipped_pile_document_reads_with_its_stages_and_surface_energy() {
+        let m = default_model(&registry()).unwrap();
+        let stages: Vec<&str> = m.scene().stages.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(stages, ["fill", "lift", "settle"]);
+        assert_eq!(m.get(SURFACE_ENERGY).unwrap(), 0.0);
+        assert!(m.params().iter().any(|p| p.path == SURFACE_ENERGY && p.info.max >= 0.9));
+        let mut sticky = m.clone();
+        sticky.set(SURFACE_ENERGY, 0.9).unwrap();
+        assert_ne!(sticky.hash(), m.hash());
+        // The slices measure about the tube's axis, from the plate.
+        let c = stacking_config(&m);
+        assert_eq!(c.slices.axis, Some([0.0, 0.0]));
+        assert_eq!(c.slices.base_height, Some(0.0));
+    }
+
+    #[test]
+    fn the_study_angles_come_from_the_shipped_tables() {
+        let s = study_angles();
+        assert_eq!(s.measured_mean_deg, 29.156);
+        assert_eq!(s.simulated.len(), 10);
+        assert_eq!((s.simulated[9].surface_energy_j_m2, s.simulated[9].mean_deg), (0.9, 27.614));
+    }
+
+    #[test]
+    fn sweep_values_parse_as_ranges_and_lists() {
+        assert_eq!(parse_values("0:0.9:0.1").unwrap(), vec![0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]);
+        assert_eq!(parse_values("0.2, 0.5").unwrap(), vec![0.2, 0.5]);
+        assert!(parse_values("0:1:0").unwrap_err().contains("START:STOP:STEP"));
+        assert!(parse_values("a,b").is_err());
+    }
+}
