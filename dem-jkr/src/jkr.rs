@@ -24,8 +24,9 @@
 //! by two Halley steps, a fixed count with no exit on the data, so that the same
 //! arithmetic runs lane by lane in the batch kernel ([`LaneCohesion`]): 1e-14 relative
 //! over any overlap, except within 1e-6 of delta_c, where the root is a double one and
-//! rounding alone limits it to about 1e-12. The overlap unit, which needs a cube root,
-//! is computed when the contact forms and kept in its history.
+//! rounding alone limits it to about 1e-12. The overlap unit is c^(4/3) R*^(1/3): the
+//! law holds c^(4/3), and a contact keeps R*^(1/3) in its history from when it forms
+//! (the one cube root), so a new surface energy acts on held contacts at once.
 //!
 //! Not yet in the energy budget: the contact's surface and elastic energy (the budget
 //! counts the Hertz part only) and the energy lost when a contact is released, so a
@@ -77,7 +78,7 @@ impl JkrCohesion {
 
     /// The overlap unit delta_u = c (c R*)^(1/3) [m]: the overlap is delta_u (tau^4 - tau).
     pub fn overlap_unit(&self, r_eff: f64) -> f64 {
-        overlap_unit(self.c(), r_eff)
+        overlap_unit(unit_factor(self.c()), r_eff.cbrt())
     }
 
     /// Classical separation overlap delta_c (negative) [m]:
@@ -123,10 +124,17 @@ impl JkrCohesion {
     }
 }
 
-/// delta_u = c (c R*)^(1/3) [m].
-#[inline(never)]
-fn overlap_unit(c: f64, r_eff: f64) -> f64 {
-    c * (c * r_eff).cbrt()
+/// The law's part of delta_u = c (c R*)^(1/3) = c^(4/3) R*^(1/3): c^(4/3).
+fn unit_factor(c: f64) -> f64 {
+    c * c.cbrt()
+}
+
+/// delta_u from the law's part and the contact's part R*^(1/3) [m]. A held contact
+/// keeps only R*^(1/3), which no parameter changes, so a new surface energy (a branch,
+/// a change on a running run) acts on held contacts at once.
+#[inline(always)]
+fn overlap_unit(factor: f64, r_cbrt: f64) -> f64 {
+    factor * r_cbrt
 }
 
 /// The root tau >= TAU_MIN of tau^4 - tau = x for x >= X_SEPARATION, without branches
@@ -199,15 +207,17 @@ impl LaneCohesion for JkrCohesion {
     const HOLDS_APART: bool = true;
     const PREPARES: bool = true;
 
-    /// gamma, c and the force unit 8 pi gamma.
+    /// gamma, c, the force unit 8 pi gamma and the law's part of the overlap unit, c^(4/3).
     fn lane_params(&self) -> [f64; COHESION_PARAMS] {
-        [self.gamma, self.c(), 8.0 * PI * self.gamma, 0.0]
+        let c = self.c();
+        [self.gamma, c, 8.0 * PI * self.gamma, unit_factor(c)]
     }
 
-    /// The overlap unit of a contact that may form now (kept in the history after).
+    /// R*^(1/3) of a contact that may form now (kept in the history after: the cube
+    /// root is taken once per contact).
     #[inline(always)]
     fn prepare(p: &[f64; COHESION_PARAMS], r_eff: f64, state: &[f64; COHESION_SLOTS], may_touch: bool) -> f64 {
-        if state[0] == 0.0 && may_touch && p[0] != 0.0 { overlap_unit(p[1], r_eff) } else { 0.0 }
+        if state[0] == 0.0 && may_touch && p[0] != 0.0 { r_eff.cbrt() } else { 0.0 }
     }
 
     /// The contact forms only on touch (overlap >= 0) and holds until delta_c; while it
@@ -216,9 +226,10 @@ impl LaneCohesion for JkrCohesion {
     /// negative overlap, it carries nothing.
     #[inline(always)]
     fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, aux: f64, state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane) {
-        let [gamma, _, force_unit, _] = *p;
+        let [gamma, _, force_unit, factor] = *p;
         let held = state[0] != 0.0;
-        let unit = if held { state[0] } else { aux };
+        let r_cbrt = if held { state[0] } else { aux };
+        let unit = overlap_unit(factor, r_cbrt);
         let attached = held || g.overlap >= 0.0;
         let holds = attached && g.overlap >= X_SEPARATION * unit;
         let t = tau(g.overlap / unit);
@@ -231,7 +242,7 @@ impl LaneCohesion for JkrCohesion {
         let on = gamma != 0.0;
         let (hold, release) = (on && holds, on && released);
         let kept = if on { 0.0 } else { state[0] };
-        state[0] = if hold { unit } else { kept };
+        state[0] = if hold { r_cbrt } else { kept };
         load.active = (load.active || hold) && !release;
         let elastic = if release { 0.0 } else { load.normal_elastic };
         load.normal_elastic = if hold { repulsive } else { elastic };

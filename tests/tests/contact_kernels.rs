@@ -595,7 +595,7 @@ fn check_cohesion(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane], dt: f64,
             };
             let mut state = [0.0; STATE_SLOTS];
             if cohesion_slots == 1 && attached {
-                state[0] = unit;
+                state[0] = r_eff.cbrt(); // a held jkr contact keeps R*^(1/3)
             }
             let t = cohesion_slots;
             state[t..t + 3].copy_from_slice(s.as_slice());

@@ -344,3 +344,20 @@ fn batched_cohesion_equals_the_effect_pipeline_over_whole_runs() {
         assert!(contacts0 > 20 && a.contact_count() > 0, "the clump has contacts ({contacts0}, then {})", a.contact_count());
     }
 }
+
+/// A held contact follows a new surface energy at once (a branch or a change on a
+/// running run): its history keeps R*^(1/3), not a unit made with the old gamma. At
+/// the zero-force overlap of gamma = 0.1 (reference 3.1: delta0 = 1.698940e-6 m) the
+/// contact attached under 0.1 carries, under 0.4, the force of a 0.4 contact there.
+#[test]
+fn a_held_contact_takes_a_new_surface_energy() {
+    let (old, new) = (jkr_law(GAMMA), jkr_law(0.4));
+    let d0 = 1.698940e-6;
+    let mut state = vec![0.0; old.state_len()];
+    old.evaluate(&kin(1e-7), &mut state);
+    assert!(old.evaluate(&kin(d0), &mut state).normal_force().abs() < 1e-9, "zero force at delta0 under the old gamma");
+    let under_new = new.evaluate(&kin(d0), &mut state).normal_force();
+    let expected = dem_jkr::JkrCohesion::new(pair().e_eff, 0.4).force_at(d0, 0.5e-3);
+    assert!(rel(under_new, expected) < 1e-9, "{under_new} vs {expected}");
+    assert!(expected < -1e-4, "more adhesion pulls the held contact in");
+}
