@@ -410,3 +410,23 @@ fn a_cohesionless_fill_branches_into_runs_with_surface_energy() {
     plain.run(|_, _| {}).unwrap();
     assert_eq!(plain.simulation().particles().pos, fill.simulation().particles().pos);
 }
+
+#[test]
+fn a_staged_pile_is_bit_identical_on_one_and_two_threads() {
+    let run = |threads: f64| {
+        let dir = temp(&format!("threads-{threads}"));
+        let mut m = pile(&dir);
+        m.set("run.threads", threads).unwrap();
+        let mut exp = Experiment::new(m).unwrap();
+        let summary = exp.run(|_, _| {}).unwrap();
+        let p = exp.simulation().particles();
+        let mut rows: Vec<(u64, [f64; 3], [f64; 3])> =
+            (0..p.len()).map(|i| (p.id[i], dem_core::math::arr3(&p.pos[i]), dem_core::math::arr3(&p.omega[i]))).collect();
+        rows.sort_by_key(|r| r.0);
+        (rows, summary.stages)
+    };
+    let (one, stages_one) = run(1.0);
+    let (two, stages_two) = run(2.0);
+    assert_eq!(stages_one, stages_two);
+    assert_eq!(one, two);
+}
