@@ -192,35 +192,24 @@ impl Scene {
         {
             return Err(ConfigError::invalid("run.steps", n, "must be at most 1e12"));
         }
-        let law = |field: &str, law: &[(&str, &Option<crate::contact::EffectSpec>)]| -> Result<(), ConfigError> {
-            for (stage, spec) in law {
-                if let Some(spec) = spec
+        for (k, p) in self.contact.pair.iter().enumerate() {
+            let f = format!("contact.pair[{k}]");
+            self.type_index(&format!("{f}.types[0]"), &p.types[0])?;
+            self.type_index(&format!("{f}.types[1]"), &p.types[1])?;
+            let law = p.overrides();
+            for stage in crate::contact::Stage::ALL {
+                if let Some(spec) = law.stage(stage)
                     && spec.model != "none"
                     && registry.get(&spec.model).is_none()
                 {
                     return Err(ConfigError::Unknown {
-                        field: format!("{field}.{stage}.model"),
+                        field: format!("{f}.{}.model", stage.keyword()),
                         what: "contact effect".into(),
                         name: spec.model.clone(),
                         known: registry.iter().map(|e| e.keyword).collect::<Vec<_>>().join(", "),
                     });
                 }
             }
-            Ok(())
-        };
-        for (k, p) in self.contact.pair.iter().enumerate() {
-            let f = format!("contact.pair[{k}]");
-            self.type_index(&format!("{f}.types[0]"), &p.types[0])?;
-            self.type_index(&format!("{f}.types[1]"), &p.types[1])?;
-            let stages = [
-                ("normal", &p.normal),
-                ("damping", &p.damping),
-                ("cohesion", &p.cohesion),
-                ("tangential", &p.tangential),
-                ("rolling", &p.rolling),
-                ("twisting", &p.twisting),
-            ];
-            law(&f, &stages)?;
         }
         self.validate_stages()
     }
@@ -391,6 +380,20 @@ pub struct PairLaw {
     /// Twisting stage override.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub twisting: Option<EffectSpec>,
+}
+
+impl PairLaw {
+    /// The stages this override gives, as a law (the stages it leaves out absent).
+    pub fn overrides(&self) -> LawSpec {
+        LawSpec {
+            normal: self.normal.clone(),
+            damping: self.damping.clone(),
+            cohesion: self.cohesion.clone(),
+            tangential: self.tangential.clone(),
+            rolling: self.rolling.clone(),
+            twisting: self.twisting.clone(),
+        }
+    }
 }
 
 /// A radius given as one value or as a `[min, max]` range (sampled uniformly).

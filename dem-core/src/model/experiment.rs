@@ -130,12 +130,7 @@ impl Experiment {
         for st in &stages {
             for c in &st.until {
                 if c.quantity != "stage_time" && sim.observe(&c.quantity).is_none() {
-                    return Err(ConfigError::Unknown {
-                        field: format!("stage `{}`.until.quantity", st.name),
-                        what: "quantity".into(),
-                        name: c.quantity.clone(),
-                        known: std::iter::once("stage_time".to_string()).chain(sim.observables()).collect::<Vec<_>>().join(", "),
-                    });
+                    return Err(unknown_quantity(&st.name, &c.quantity, &sim));
                 }
             }
         }
@@ -390,12 +385,7 @@ impl Experiment {
             let value =
                 if c.quantity == "stage_time" { Some(self.sim.time() - self.state.start_time) } else { self.sim.observe(&c.quantity) };
             let Some(v) = value else {
-                return Err(ConfigError::Unknown {
-                    field: format!("stage `{}`.until.quantity", stage.name),
-                    what: "quantity".into(),
-                    name: c.quantity.clone(),
-                    known: std::iter::once("stage_time".to_string()).chain(self.sim.observables()).collect::<Vec<_>>().join(", "),
-                });
+                return Err(unknown_quantity(&stage.name, &c.quantity, &self.sim));
             };
             if c.holds(v) {
                 let (op, x) = if c.below.is_some_and(|b| v < b) { ("<", c.below) } else { (">", c.above) };
@@ -459,5 +449,15 @@ fn add_count(list: &mut Vec<(String, u64)>, name: &str, n: u64) {
     match list.iter_mut().find(|(r, _)| r == name) {
         Some(e) => e.1 += n,
         None => list.push((name.to_string(), n)),
+    }
+}
+
+/// A stage condition names a quantity that nothing measures.
+fn unknown_quantity(stage: &str, quantity: &str, sim: &Simulation) -> ConfigError {
+    ConfigError::Unknown {
+        field: format!("stage `{stage}`.until.quantity"),
+        what: "quantity".into(),
+        name: quantity.into(),
+        known: std::iter::once("stage_time".to_string()).chain(sim.observables()).collect::<Vec<_>>().join(", "),
     }
 }

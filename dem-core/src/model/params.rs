@@ -68,15 +68,7 @@ pub(super) fn scene_params(scene: &Scene, effects: &EffectRegistry) -> Vec<Param
     law_params(&scene.contact.default, "contact.default", effects, &mut out);
     for p in &scene.contact.pair {
         let [a, b] = &p.types;
-        let law = LawSpec {
-            normal: p.normal.clone(),
-            damping: p.damping.clone(),
-            cohesion: p.cohesion.clone(),
-            tangential: p.tangential.clone(),
-            rolling: p.rolling.clone(),
-            twisting: p.twisting.clone(),
-        };
-        law_params(&law, &format!("contact.pair.{a}.{b}"), effects, &mut out);
+        law_params(&p.overrides(), &format!("contact.pair.{a}.{b}"), effects, &mut out);
     }
     out
 }

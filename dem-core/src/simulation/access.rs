@@ -331,13 +331,21 @@ impl Simulation {
                     "lies outside the domain",
                 ));
             }
+            // What `Particles::push` refuses, refused before any particle is added (no
+            // copy of the particles to roll back to).
+            crate::error::positive(&format!("{field}.radius"), p.radius)?;
+            if !p.velocity.iter().chain(p.angular_velocity.iter()).all(|c| c.is_finite()) {
+                return Err(ConfigError::invalid(
+                    format!("{field}.velocity"),
+                    format!("{:?}", crate::math::arr3(&p.velocity)),
+                    "must be finite",
+                ));
+            }
         }
         let mut ids = Vec::with_capacity(new.len());
-        let mut added = self.particles.clone();
         for p in new {
-            ids.push(added.push(p, self.type_density[p.kind as usize])?);
+            ids.push(self.particles.push(p, self.type_density[p.kind as usize])?);
         }
-        self.particles = added;
         self.index_by_id = self.particles.index_of_ids();
         self.vel_pred.clear();
         self.omega_pred.clear();
