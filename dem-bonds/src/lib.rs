@@ -12,6 +12,9 @@
 //!   tension or shear with an event log, optional damping, the time-step limit, the
 //!   energy budget, VTK line cells for ParaView and checkpoints. It is a
 //!   [`dem_core::ForceProvider`]; [`SharedBonds`] lets the owner read it during a run.
+//! * [`RadialScale`]: bond strength and stiffness falling off toward the axis of a
+//!   cylindrical body (the stem's wetter centre), applied per bond at set-up with
+//!   [`BondSet::apply_radial_scale`].
 //!
 //! ```
 //! use dem_bonds::{BondOptions, BondParams, BondTable, SharedBonds};
@@ -61,12 +64,14 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 mod error;
+pub mod radial;
 pub mod section;
 mod set;
 mod shared;
 mod table;
 
 pub use error::BondError;
+pub use radial::RadialScale;
 pub use section::{BondsSection, BondsSpec, register};
 pub use set::{BondBroken, BondLoad, BondOptions, BondSet, BondSummary, BreakMode};
 pub use shared::SharedBonds;

@@ -2,6 +2,7 @@
 //! output and checkpoints. [`BondSet`] is a [`dem_core::ForceProvider`].
 
 use crate::error::{BondError, non_negative, positive};
+use crate::radial::RadialScale;
 use crate::table::{BondParams, BondTable, BondType, split_pair};
 use dem_core::output::vtk::{Cells, Field, FieldData, Frame};
 use dem_core::provider::{ForceProvider, ProviderEnergy, StepContext};
@@ -326,6 +327,26 @@ pub struct BondSet {
     released: f64,
     events: Vec<BondBroken>,
     summary: BondSummary,
+    counts: Counts,
+}
+
+/// Counters behind the observables, kept at break time so that `observe` never scans
+/// the bonds: per group (table order), the bonds made, those still intact, and the
+/// break events by mode (tension, shear). Derived from `intact` and `events`
+/// ([`BondSet::recount`]), so checkpoints need not hold them.
+#[derive(Clone, Debug, Default)]
+struct Counts {
+    made: Vec<u32>,
+    intact: Vec<u32>,
+    modes: Vec<[u32; 2]>,
+}
+
+#[inline]
+fn mode_slot(m: BreakMode) -> usize {
+    match m {
+        BreakMode::Tension => 0,
+        BreakMode::Shear => 1,
+    }
 }
 
 /// What a checkpoint holds.
@@ -436,6 +457,7 @@ impl BondSet {
             released: 0.0,
             events: Vec::new(),
             summary: BondSummary::default(),
+            counts: Counts::default(),
         };
         for f in &found {
             let t = &types[f.4 as usize];
@@ -464,10 +486,28 @@ impl BondSet {
         }
         set.summary = BondSummary { per_group, per_type, never_created, unbonded_pairs: unbonded };
         set.build_csr(n);
+        set.recount();
         if options.print_summary {
             println!("{}", set.summary);
         }
         Ok(set)
+    }
+
+    /// Recomputes the observable counters from `intact` and `events` (at creation,
+    /// restore and reorder, which are O(bonds) anyway).
+    fn recount(&mut self) {
+        let ng = self.groups.len();
+        let mut c = Counts { made: vec![0; ng], intact: vec![0; ng], modes: vec![[0; 2]; ng] };
+        for (k, &t) in self.kind.iter().enumerate() {
+            let g = self.types[t as usize].group as usize;
+            c.made[g] += 1;
+            c.intact[g] += u32::from(self.intact[k] != 0);
+        }
+        for e in &self.events {
+            let g = self.types[self.kind[e.bond] as usize].group as usize;
+            c.modes[g][mode_slot(e.mode)] += 1;
+        }
+        self.counts = c;
     }
 
     /// Bonds per particle, in bond order: entry `2 k + side` (side 0: first particle).
@@ -505,7 +545,26 @@ impl BondSet {
 
     /// Number of intact bonds.
     pub fn intact_count(&self) -> usize {
-        self.intact.iter().filter(|&&x| x != 0).count()
+        self.counts.intact.iter().map(|&n| n as usize).sum()
+    }
+
+    /// Bonds of group `group` (a name of the table) no longer intact: broken, or ended
+    /// because a particle was removed; `None` for a group the table does not name.
+    pub fn broken_in_group(&self, group: &str) -> Option<usize> {
+        let g = self.groups.iter().position(|x| x == group)?;
+        Some((self.counts.made[g] - self.counts.intact[g]) as usize)
+    }
+
+    /// Break events of group `group` in mode `mode` so far; `None` for a group the
+    /// table does not name.
+    pub fn breaks_in_group(&self, group: &str, mode: BreakMode) -> Option<usize> {
+        let g = self.groups.iter().position(|x| x == group)?;
+        Some(self.counts.modes[g][mode_slot(mode)] as usize)
+    }
+
+    /// The group names of the table, in table order.
+    pub fn groups(&self) -> &[String] {
+        &self.groups
     }
 
     /// True when bond `k` is intact.
@@ -558,6 +617,56 @@ impl BondSet {
         }
         self.params = next;
         Ok(())
+    }
+
+    /// Scales every bond by the radial profile `scale` ([`RadialScale`]): sigma_c and
+    /// tau_c by its strength factor, S_n and S_t by its stiffness factor, at the
+    /// distance from the axis of the midpoint of the bond's two particle centres in
+    /// `particles` (the particles the set was made for). Through
+    /// [`BondSet::map_params`], so the same rule holds: right after creation, before the
+    /// first step; on an error (a bad profile, named by field `radial_scale.*`, or a
+    /// loaded set) nothing changes. Applying it twice scales twice.
+    ///
+    /// ```
+    /// # use dem_bonds::{BondOptions, BondParams, BondSet, BondTable, RadialScale};
+    /// # use dem_core::{EffectRegistry, Material, Vec3, builder::SceneBuilder};
+    /// // A pair on the x axis of a body of radius 10 mm, half as strong there.
+    /// let sim = SceneBuilder::new()
+    ///     .material(Material::from_youngs("S", 1e7, 0.3, 1000.0))
+    ///     .interaction("S", "S", 0.5, 0.3, 0.0)
+    ///     .sphere("S", 1e-3, [-1e-3, 0.0, 0.0], [0.0; 3])
+    ///     .sphere("S", 1e-3, [1e-3, 0.0, 0.0], [0.0; 3])
+    ///     .build_simulation(&EffectRegistry::with_core())
+    ///     .unwrap();
+    /// let p = BondParams { sn: 1e12, st: 1e12, sigma_c: 1e6, tau_c: 1e6, radius: 1e-3 };
+    /// let mut set = BondSet::create(&sim, &BondTable::single("A", "S-S", p), &BondOptions::default()).unwrap();
+    /// let scale = RadialScale::new(Vec3::zeros(), Vec3::x(), 0.01, 0.5, 1.0).unwrap();
+    /// set.apply_radial_scale(sim.particles(), &scale).unwrap();
+    /// assert_eq!(set.params(0).sigma_c, 5e5);
+    /// assert_eq!(set.params(0).sn, 1e12);
+    /// ```
+    pub fn apply_radial_scale(&mut self, particles: &Particles, scale: &RadialScale) -> Result<(), BondError> {
+        scale.validate("radial_scale")?;
+        if self.a.iter().chain(&self.b).any(|&i| i as usize >= particles.len()) {
+            return Err(BondError::invalid(
+                "apply_radial_scale",
+                format!("{} particles", particles.len()),
+                "pass the particles of the simulation the bonds were made for",
+            ));
+        }
+        let factors: Vec<(f64, f64)> = (0..self.len())
+            .map(|k| {
+                let (a, b) = self.indices(k);
+                scale.factor((particles.pos[a] + particles.pos[b]) * 0.5)
+            })
+            .collect();
+        self.map_params(|k, q| {
+            let (fs, fk) = factors[k];
+            q.sigma_c *= fs;
+            q.tau_c *= fs;
+            q.sn *= fk;
+            q.st *= fk;
+        })
     }
 
     /// Current dense indices of bond `k` (first, second).
@@ -803,19 +912,44 @@ impl ForceProvider for BondSet {
             self.b[k] = if b == u32::MAX { 0 } else { b };
         }
         self.build_csr(particles.len());
+        self.recount();
     }
 
-    /// `bonds.intact` and `bonds.broken` (counts).
+    /// `bonds.intact` and `bonds.broken` (counts; broken includes bonds ended by the
+    /// removal of a particle), `bonds.energy` (elastic energy stored in the intact bonds
+    /// at the last completed step [J]: the `stored` of [`ForceProvider::energy`], the
+    /// energy budget's), and per group G of the table `bonds.broken.G` (its bonds no
+    /// longer intact) and `bonds.broken.G.tension`, `bonds.broken.G.shear` (its break
+    /// events by mode). Counters kept at break time: no scan of the bonds.
     fn observe(&self, quantity: &str) -> Option<f64> {
         match quantity {
             "bonds.intact" => Some(self.intact_count() as f64),
             "bonds.broken" => Some((self.len() - self.intact_count()) as f64),
-            _ => None,
+            "bonds.energy" => Some(self.stored),
+            _ => {
+                let rest = quantity.strip_prefix("bonds.broken.")?;
+                if let Some(n) = self.broken_in_group(rest) {
+                    return Some(n as f64);
+                }
+                let (group, mode) = rest.rsplit_once('.')?;
+                let mode = match mode {
+                    "tension" => BreakMode::Tension,
+                    "shear" => BreakMode::Shear,
+                    _ => return None,
+                };
+                self.breaks_in_group(group, mode).map(|n| n as f64)
+            }
         }
     }
 
     fn observables(&self) -> Vec<String> {
-        vec!["bonds.intact".into(), "bonds.broken".into()]
+        let mut v: Vec<String> = vec!["bonds.intact".into(), "bonds.broken".into(), "bonds.energy".into()];
+        for g in &self.groups {
+            v.push(format!("bonds.broken.{g}"));
+            v.push(format!("bonds.broken.{g}.tension"));
+            v.push(format!("bonds.broken.{g}.shear"));
+        }
+        v
     }
 
     fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {
@@ -893,6 +1027,11 @@ impl ForceProvider for BondSet {
         let pending = std::mem::take(&mut self.pending);
         for br in &pending.breaks {
             let k = br.bond as usize;
+            let g = self.types[self.kind[k] as usize].group as usize;
+            if self.intact[k] != 0 {
+                self.counts.intact[g] -= 1;
+            }
+            self.counts.modes[g][mode_slot(br.mode)] += 1;
             self.intact[k] = 0;
             self.released += br.energy;
             let t = &self.types[self.kind[k] as usize];
@@ -1005,6 +1144,7 @@ impl ForceProvider for BondSet {
         self.events = c.events;
         self.pending = Pending::default();
         self.build_csr(c.n_particles);
+        self.recount();
         Ok(())
     }
 }
