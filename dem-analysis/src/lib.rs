@@ -11,6 +11,11 @@
 //!   the flank is detected between toe and shoulder and fitted by a least-squares line
 //!   (faer); per-slice/per-line angle, R^2, top radius and height, mean and spread;
 //!   [`stacking::measure_both`] gives both side by side with a report.
+//! - [`pile_observables`]: a pile's named observables (`angle.slice.<k>`, `angle.mean`,
+//!   `angle.scatter`, `pile.height`, `pile.footprint_radius`, `pile.profile.r<mm>`) and
+//!   the simulated side of a comparison from replicate runs.
+//! - [`replicates`]: per named scalar over replicate seeds the mean, the seed spread and
+//!   the standard error that the comparison adds to the measurement's uncertainty.
 //! - [`curve`]: load-displacement curves from wall force records: resampling, peak load,
 //!   initial stiffness, sharp load drops, work.
 //! - [`breaks`]: bond breaks per group over time and the order in which groups break.
@@ -75,7 +80,9 @@ pub mod error;
 pub mod io;
 pub mod measurement;
 pub mod pile;
+pub mod pile_observables;
 pub mod plot;
+pub mod replicates;
 pub mod report;
 pub mod stacking;
 

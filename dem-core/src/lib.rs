@@ -46,6 +46,7 @@
 
 pub mod bench_scenes;
 pub mod builder;
+pub mod cache;
 pub mod checkpoint_format;
 pub mod contact;
 pub mod domain;
