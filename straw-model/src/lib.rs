@@ -1,7 +1,35 @@
 //! The banana pseudostem model (Zhang, Jiang and Wang): scenes, experiments and the `straw` command line.
+//!
+//! ## Model against measurements: `straw compare`
+//!
+//! ```text
+//! straw compare --measurements straw-model/data/measurements/pile-study.toml \
+//!     [--scene straw-model/scenes/pile.toml] [--seeds 1,2,3] [--jobs N] \
+//!     [--cache out/cache] [--no-cache] [--out out/compare] [--set PATH=VALUE ...]
+//! ```
+//!
+//! runs the pile scene once per seed (in parallel, one thread each), measures every
+//! pile's named observables (`angle.slice.0`..`angle.slice.5`, `angle.mean`,
+//! `angle.scatter`, `pile.height`, `pile.footprint_radius`, `pile.profile.r<mm>`;
+//! [`dem_analysis::pile_observables`]), caches each run under its model hash
+//! ([`dem_core::cache::RunCache`]) and compares the seed means with the measurements
+//! ([`compare`]). It prints the result first, then the runs:
+//!
+//! ```text
+//! compare: chi2/dof = 0.468 over 1 point(s); all 1 observable(s) consistent with the measurement within its uncertainty and the seed noise
+//!   angle.mean               measured 29.156 +- 1.0000 deg, simulated 28.324 +- 0.69371 deg, seed spread 1.2015 over 3 seed(s): error -0.83245 deg (2.86 %), z = 0.68, consistent
+//! runs: 3 seed(s): 0 run now, 3 read from the cache (out/cache); 0.0 s
+//! ```
+//!
+//! and writes `report.md` (summary, runs, seed noise, comparison), `compare.json`,
+//! `simulated.toml` (the simulated side in the measurement format), `comparison.md`,
+//! `comparison.json` and an overlay and a residual SVG per measured vector or curve
+//! (`angle.slices`, `pile.profile`). `scenes/pile-tiny.toml` (400 particles, seconds per
+//! run) is the fixture of the tests (`tests/compare_pile.rs`).
 #![warn(missing_docs)]
 // Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
 #![allow(rustdoc::broken_intra_doc_links)]
 
+pub mod compare;
 pub mod pile;
 pub mod stem;

@@ -7,6 +7,7 @@
 //! generates the banana pseudostem (`stems/banana.toml`, see `straw_model::stem`) and
 //! writes it for ParaView, as CSV and as a LAMMPS data file.
 
+mod compare_cmd;
 mod pile_cmd;
 
 use anyhow::{Context, Result};
@@ -133,6 +134,33 @@ enum Command {
         #[arg(long = "set")]
         set: Vec<String>,
     },
+    /// A pile scene against measurements: replicate seeds in parallel (cached), error, relative error, chi2/dof against measurement and seed noise, failure map; report.md, JSON, SVGs.
+    Compare {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The measurement file (TOML, CSV or JSON; e.g. straw-model/data/measurements/pile-study.toml).
+        #[arg(long)]
+        measurements: PathBuf,
+        /// Replicate seeds: a comma list or FIRST:LAST.
+        #[arg(long, default_value = "1,2,3")]
+        seeds: String,
+        /// Runs at once (default: the number of cores), one thread each.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The run cache directory (shared by repeated comparisons).
+        #[arg(long, default_value = "out/cache")]
+        cache: PathBuf,
+        /// Run every seed, reading and writing no cache.
+        #[arg(long)]
+        no_cache: bool,
+        /// Output directory.
+        #[arg(long, default_value = "out/compare")]
+        out: PathBuf,
+        /// Set a parameter of every run: PATH=VALUE; repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+    },
     /// Generate the pseudostem: print counts, bond lengths, memory and time; write VTK
     /// (+ .pvd), particles.csv, bonds.csv, a LAMMPS data file and a model document.
     Build {
@@ -237,6 +265,10 @@ fn main() -> Result<()> {
         Command::Sweep { scene, out, surface_energy, seeds, jobs, set } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
             pile_cmd::run_sweep(m, &out, &surface_energy, &seeds, jobs)
+        }
+        Command::Compare { scene, measurements, seeds, jobs, cache, no_cache, out, set } => {
+            let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            compare_cmd::run_compare(m, &compare_cmd::CompareArgs { measurements, seeds, jobs, cache, no_cache, out })
         }
         Command::Effects => {
             for e in registry().effects().iter() {
