@@ -26,10 +26,12 @@
 //!   moves it by at most one order statistic.
 //! - **Height profile.** The surface height at a point is the highest particle top
 //!   (`z + r`) among the particles centred within the square of one mean diameter
-//!   around it (0, the plate, where there is none), sampled on a square grid of points
-//!   half a mean radius apart. A square of one diameter always holds a centre inside a
-//!   dense pile, so gaps between the top grains do not read as holes; on a flank of
-//!   angle `theta` the window reads high by at most `d/2 tan(theta)` (the uphill grain).
+//!   around it, or within the square of two diameters where the first holds none (a
+//!   loose or sparse surface), and 0 (the plate) where neither holds one; sampled on a
+//!   square grid of points half a mean radius apart. A square of one diameter nearly
+//!   always holds a centre inside a dense pile, so gaps between the top grains do not
+//!   read as holes; on a flank of angle `theta` the window reads high by at most
+//!   `d/2 tan(theta)` (`d tan(theta)` where the wide one is used): the uphill grain.
 //!   The profile at radius `r_k` is the mean surface height above the base
 //!   over the sample points with a distance from the axis in `[r_k - w/2, r_k + w/2]`
 //!   (`w` = `profile_width`, default two mean diameters; at `r_k < w/2` the disc of
@@ -235,7 +237,15 @@ pub fn from_stacking(pile: &Pile, stacking: &StackingResult, config: &PileObserv
     // Height profile on the sphere envelope.
     if !config.profile_radii.is_empty() {
         let reach = config.profile_radii.iter().fold(0.0f64, |m, &r| m.max(r)) + 0.5 * width;
-        let map = HeightMap::new(pile, axis, base, reach, 0.5 * ext.mean_radius, d);
+        let mut map = HeightMap::new(pile, axis, base, reach, 0.5 * ext.mean_radius, d);
+        // Where a window of one diameter holds no centre (a loose or sparse surface), the
+        // window of two diameters.
+        let wide = HeightMap::new(pile, axis, base, reach, 0.5 * ext.mean_radius, 2.0 * d);
+        for (h, w) in map.heights.iter_mut().zip(&wide.heights) {
+            if *h == 0.0 {
+                *h = *w;
+            }
+        }
         for &r in &config.profile_radii {
             values.push(value(profile_name(r), "height_profile", "m", map.annulus_mean((r - 0.5 * width).max(0.0), r + 0.5 * width)));
         }
