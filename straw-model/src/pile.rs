@@ -95,9 +95,20 @@ pub fn measure(sim: &Simulation, config: &AngleConfig) -> Result<(Snapshot, Both
     Ok((pile, angle))
 }
 
+/// Runs `f` on the experiment inside its simulation's worker pool: the runner steps
+/// one step at a time, and each `Simulation::step` called from outside the pool hands
+/// the step to a pool thread and waits for it. On the 6,000-particle pile that
+/// hand-over was a third of the wall time on a loaded 2-core machine (about 100 ns per
+/// particle-step beside 250 in the step); inside the pool the steps run on the calling
+/// pool thread. The results are the same bits (the same code runs in the same pool).
+pub fn in_pool<T: Send>(exp: &mut Experiment, f: impl FnOnce(&mut Experiment) -> T + Send) -> T {
+    let pool = exp.simulation().thread_pool();
+    pool.install(|| f(exp))
+}
+
 /// Runs the experiment's remaining stages and measures the pile.
-pub fn run_pile(exp: &mut Experiment, progress: impl FnMut(&Simulation, &str)) -> Result<PileOutcome, RunError> {
-    let summary = exp.run(progress)?;
+pub fn run_pile(exp: &mut Experiment, progress: impl FnMut(&Simulation, &str) + Send) -> Result<PileOutcome, RunError> {
+    let summary = in_pool(exp, |exp| exp.run(progress))?;
     let (pile, angle) = measure(exp.simulation(), &stacking_config(exp.model()))?;
     Ok(PileOutcome { summary, pile, angle, removed: exp.simulation().removed_count() })
 }
@@ -180,7 +191,7 @@ pub fn sweep(
         let dir = out.join(format!("fill-seed-{}", seeds[k]));
         m.set_value("output.dir", toml::Value::String(dir.display().to_string())).map_err(|e| e.to_string())?;
         let mut exp = Experiment::new(m.clone()).map_err(|e| e.to_string())?;
-        exp.run_through(Some(&fill_stage), |_, _| {}).map_err(|e| e.to_string())?;
+        in_pool(&mut exp, |exp| exp.run_through(Some(&fill_stage), |_, _| {})).map_err(|e| e.to_string())?;
         note(&format!("seed {}: filled", seeds[k]));
         Ok((m, dir.join(format!("after-{fill_stage}.ckpt"))))
     });
@@ -254,7 +265,9 @@ fn parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Ve
 /// measurement and the study's simulated mean. CSV text.
 pub fn sweep_table(points: &[SweepPoint]) -> String {
     let study = study_angles();
+    // Points come seed by seed: sort before dropping repeats, one row per value.
     let mut values: Vec<f64> = points.iter().map(|p| p.surface_energy).collect();
+    values.sort_by(f64::total_cmp);
     values.dedup();
     let mut out = String::from(
         "surface_energy_j_m2,slice_0,slice_60,slice_120,slice_180,slice_240,slice_300,mean_deg,seed_std_deg,silhouette_mean_deg,seeds,failed,relative_error_pct,study_mean_deg\n",

@@ -59,6 +59,16 @@ impl Simulation {
         self.threads
     }
 
+    /// The worker pool the steps run in. [`step`](Self::step) enters it for every
+    /// step, which hands the step to a pool thread and waits for it: tens of
+    /// microseconds, more on a loaded machine, a large share of a step of a few
+    /// thousand particles. A loop that steps one at a time (an experiment's stages)
+    /// runs faster inside the pool, where `step` runs on the calling thread:
+    /// `let pool = sim.thread_pool(); pool.install(|| ...)`. Same results either way.
+    pub fn thread_pool(&self) -> Arc<rayon::ThreadPool> {
+        self.pool.clone()
+    }
+
     /// The domain.
     pub fn domain(&self) -> &Domain {
         &self.domain
