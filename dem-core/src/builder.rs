@@ -57,6 +57,7 @@ impl SceneBuilder {
                 stages: Vec::new(),
                 remove: Vec::new(),
                 factories: Vec::new(),
+                record: Vec::new(),
             },
         }
     }

@@ -49,7 +49,7 @@ use crate::math::{Vec3, vec3};
 use crate::particles::{NewParticle, ParticleType};
 use crate::region::Region;
 use crate::rng::SplitMix64;
-use crate::stage::{FactorySpec, RemoveSpec, StageSpec};
+use crate::stage::{FactorySpec, RecordSpec, RemoveSpec, StageSpec};
 use serde::{Deserialize, Serialize};
 
 /// A complete scene.
@@ -96,6 +96,9 @@ pub struct Scene {
     /// Particles inserted over time.
     #[serde(rename = "factory", default, skip_serializing_if = "Vec::is_empty")]
     pub factories: Vec<FactorySpec>,
+    /// Time series of observed quantities.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub record: Vec<RecordSpec>,
 }
 
 /// The top-level keys of a scene, in the order of [`Scene`]'s fields.
@@ -113,6 +116,7 @@ pub const SCENE_KEYS: &[&str] = &[
     "stage",
     "remove",
     "factory",
+    "record",
 ];
 
 fn default_gravity() -> [f64; 3] {
@@ -229,6 +233,12 @@ impl Scene {
         }
         for (k, r) in self.remove.iter().enumerate() {
             r.validate(&format!("remove[{k}]"), &self.stages)?;
+        }
+        for (k, r) in self.record.iter().enumerate() {
+            r.validate(&format!("record[{k}]"), &self.stages)?;
+            if self.record[..k].iter().any(|o| o.name == r.name) {
+                return Err(ConfigError::invalid(format!("record[{k}].name"), &r.name, "record names must be unique"));
+            }
         }
         for (k, f) in self.factories.iter().enumerate() {
             f.validate(&format!("factory[{k}]"), &self.stages)?;

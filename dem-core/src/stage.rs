@@ -21,7 +21,20 @@
 //! region = { cylinder = { base = [0.0, 0.0, -0.01], radius = 0.1, height = 0.2 } }
 //! ```
 //!
-//! Quantities for conditions: `time`, `stage_time`, `kinetic_energy` [J],
+//! `[[record]]` samples quantities into a time series while the run goes on (as
+//! LIGGGHTS' `fix ave/time` or EDEM's data export): saved with every checkpoint, so a
+//! resumed run's series is whole, and written as CSV (`<output.dir>/<name>.csv`,
+//! atomically) at the end of every stage:
+//!
+//! ```toml
+//! [[record]]
+//! name = "load"                      # -> load.csv
+//! every = 50                         # steps
+//! quantities = ["wall.top.displacement", "wall.top.force_z", "kinetic_energy"]
+//! stage = "crush"                    # only during this stage (default: always)
+//! ```
+//!
+//! Quantities for conditions and records: `time`, `stage_time`, `kinetic_energy` [J],
 //! `kinetic_energy_per_particle` [J], `max_speed` [m/s], `particles`, `removed`, and
 //! whatever the force providers report ([`ForceProvider::observe`](crate::ForceProvider::observe):
 //! `wall.<name>.displacement`, `wall.<name>.force`, `bonds.broken` ...).
@@ -173,6 +186,79 @@ impl RemoveSpec {
             });
         }
         Ok(())
+    }
+}
+
+/// `[[record]]`: a time series of observed quantities (see the module docs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    /// Name; the series is written to `<name>.csv`.
+    pub name: String,
+    /// Sample every this many steps.
+    #[serde(default = "default_check_every")]
+    pub every: u64,
+    /// The quantities, columns after `time` and `step`.
+    pub quantities: Vec<String>,
+    /// Only during this stage (default: every stage).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage: Option<String>,
+}
+
+impl RecordSpec {
+    /// Checks the spec; `field` is its path in the scene. (Whether the quantities
+    /// exist is checked when the simulation is built: the providers name theirs.)
+    pub fn validate(&self, field: &str, stages: &[StageSpec]) -> Result<(), ConfigError> {
+        if self.every == 0 {
+            return Err(ConfigError::invalid(format!("{field}.every"), 0, "must be at least 1 step"));
+        }
+        if self.quantities.is_empty() {
+            return Err(ConfigError::invalid(format!("{field}.quantities"), "[]", "name at least one quantity, e.g. \"kinetic_energy\""));
+        }
+        if self.name.is_empty() || self.name.contains(['/', '\\']) {
+            return Err(ConfigError::invalid(format!("{field}.name"), &self.name, "give a plain file name stem, e.g. \"load\""));
+        }
+        if let Some(s) = &self.stage
+            && !stages.iter().any(|st| &st.name == s)
+        {
+            return Err(ConfigError::Unknown {
+                field: format!("{field}.stage"),
+                what: "stage".into(),
+                name: s.clone(),
+                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A recorded time series: `time`, `step`, then the quantities.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Series {
+    /// The record's name.
+    pub name: String,
+    /// Column names (`time`, `step`, the quantities).
+    pub columns: Vec<String>,
+    /// Rows of values, in time order.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Series {
+    /// The column `name` (none if it is not recorded).
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.columns.iter().position(|c| c == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+
+    /// The series as CSV with a header.
+    pub fn to_csv(&self) -> String {
+        let mut s = self.columns.join(",");
+        s.push('\n');
+        for r in &self.rows {
+            s.push_str(&r.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(","));
+            s.push('\n');
+        }
+        s
     }
 }
 

@@ -135,6 +135,7 @@ fn random_scene(seed: u64) -> Scene {
         stages: Vec::new(),
         remove: Vec::new(),
         factories: Vec::new(),
+        record: Vec::new(),
     }
 }
 

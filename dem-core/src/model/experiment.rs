@@ -15,7 +15,7 @@ use crate::output::write_atomic;
 use crate::rng::SplitMix64;
 use crate::scene::place_random;
 use crate::simulation::Simulation;
-use crate::stage::StageSpec;
+use crate::stage::{Series, StageSpec};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -75,6 +75,9 @@ pub struct ExperimentState {
     pub factories: Vec<FactoryState>,
     /// The stages done.
     pub done: Vec<StageReport>,
+    /// The `[[record]]` series so far.
+    #[serde(default)]
+    pub records: Vec<Series>,
 }
 
 /// What a whole run did.
@@ -134,6 +137,21 @@ impl Experiment {
                 }
             }
         }
+        let mut records = Vec::new();
+        for (k, r) in model.scene().record.iter().enumerate() {
+            for (j, q) in r.quantities.iter().enumerate() {
+                if sim.observe(q).is_none() {
+                    return Err(ConfigError::Unknown {
+                        field: format!("record[{k}].quantities[{j}]"),
+                        what: "quantity".into(),
+                        name: q.clone(),
+                        known: sim.observables().join(", "),
+                    });
+                }
+            }
+            let columns = ["time", "step"].into_iter().map(String::from).chain(r.quantities.iter().cloned()).collect();
+            records.push(Series { name: r.name.clone(), columns, rows: Vec::new() });
+        }
         let factories = (0..model.scene().factories.len())
             .map(|k| FactoryState {
                 inserted: 0,
@@ -141,7 +159,7 @@ impl Experiment {
                 rng: SplitMix64::new(model.scene().derived_seed(&format!("factory[{k}]"))),
             })
             .collect();
-        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, ..Default::default() } })
+        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() } })
     }
 
     /// The simulation.
@@ -162,6 +180,11 @@ impl Experiment {
     /// Where the run stands.
     pub fn state(&self) -> &ExperimentState {
         &self.state
+    }
+
+    /// The `[[record]]` time series so far (whole after a resume).
+    pub fn records(&self) -> &[Series] {
+        &self.state.records
     }
 
     /// The stages.
@@ -220,6 +243,9 @@ impl Experiment {
                 state.step,
                 self.sim.step_count()
             )));
+        }
+        if state.records.len() != self.state.records.len() {
+            return Err(err(format!("holds {} records, the model {}", state.records.len(), self.state.records.len())));
         }
         if state.factories.len() != self.state.factories.len() {
             return Err(err(format!("holds {} factories, the model {}", state.factories.len(), self.state.factories.len())));
@@ -309,6 +335,7 @@ impl Experiment {
                     }
                 }
                 self.run_factories(&stage.name)?;
+                self.sample_records(&stage.name);
                 progress(&self.sim, &stage.name);
                 if let Some(d) = &dir {
                     if every > 0 && self.sim.step_count().is_multiple_of(every) {
@@ -334,6 +361,9 @@ impl Experiment {
             if let Some(d) = &dir {
                 self.sim.write_frame(d)?;
                 self.save(&d.join(format!("after-{}.ckpt", stage.name)))?;
+                for series in &self.state.records {
+                    write_atomic(&d.join(format!("{}.csv", series.name)), series.to_csv().as_bytes())?;
+                }
             }
         }
         let seconds = started.elapsed().as_secs_f64();
@@ -348,6 +378,18 @@ impl Experiment {
             pvd: self.sim.pvd_path().map(Path::to_path_buf),
             model_hash: self.model.hash(),
         })
+    }
+
+    /// Adds a row to every `[[record]]` due at this step.
+    fn sample_records(&mut self, stage: &str) {
+        let step = self.sim.step_count();
+        for (spec, series) in self.model.scene().record.iter().zip(&mut self.state.records) {
+            if step.is_multiple_of(spec.every) && spec.stage.as_deref().is_none_or(|s| s == stage) {
+                let mut row = vec![self.sim.time(), step as f64];
+                row.extend(spec.quantities.iter().map(|q| self.sim.observe(q).unwrap_or(f64::NAN)));
+                series.rows.push(row);
+            }
+        }
     }
 
     /// Applies a stage's start settings and fixes its length in steps.

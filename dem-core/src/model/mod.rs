@@ -87,6 +87,13 @@ pub trait Section: Send + Sync {
     fn check(&self, part: &Part, scene: &Scene) -> Result<SectionInfo, ConfigError>;
     /// Adds its force providers to a simulation built from the scene.
     fn build(&self, part: &Part, sim: &mut Simulation, effects: &EffectRegistry) -> Result<(), ConfigError>;
+    /// Content it generates from its part (a generated body: particle sources,
+    /// materials, types, other sections' keys), merged under the document before the
+    /// scene is read: the document's own values win ([`merge_under`]). Default: none.
+    /// Called on every parse (each [`Model::set`]), so keep it deterministic and cheap.
+    fn expand(&self, _part: &Part) -> Result<Option<toml::Table>, ConfigError> {
+        Ok(None)
+    }
 }
 
 /// A section's view of the document: the text, the keys it owns, the directory
@@ -178,7 +185,11 @@ impl ModelRegistry {
 /// A parsed, validated model document.
 #[derive(Clone)]
 pub struct Model {
+    /// The document as written (with the values [`Model::set`] changed).
     doc: toml::Table,
+    /// The document over what its sections generate ([`Section::expand`]): what the
+    /// scene and sections are read from; `doc` itself when nothing is generated.
+    expanded: toml::Table,
     file: String,
     base_dir: PathBuf,
     scene: Scene,
@@ -216,6 +227,31 @@ impl Model {
                 return Err(ConfigError::Parse(format!("{file}: unknown key `{key}`; known top-level keys: {}", known.join(", "))));
             }
         }
+        // What the sections generate, under the document.
+        let mut generated: Option<toml::Table> = None;
+        for s in registry.sections() {
+            let part = Part { text, keys: s.keys(), file, base_dir };
+            if part.is_present()
+                && let Some(fragment) = s.expand(&part)?
+            {
+                merge_under(generated.get_or_insert_with(toml::Table::new), fragment);
+            }
+        }
+        let (expanded, expanded_text) = match generated {
+            None => (doc.clone(), None),
+            Some(mut under) => {
+                merge_under(&mut under, doc.clone());
+                for key in under.keys() {
+                    if !SCENE_KEYS.contains(&key.as_str()) && registry.owner(key).is_none() {
+                        return Err(ConfigError::Parse(format!("{file}: a section generated the unknown top-level key `{key}`")));
+                    }
+                }
+                let t =
+                    toml::to_string(&under).map_err(|e| ConfigError::Parse(format!("{file}: cannot write the expanded document: {e}")))?;
+                (under, Some(t))
+            }
+        };
+        let text = expanded_text.as_deref().unwrap_or(text);
         let scene: Scene = parse_part(text, file, |k| SCENE_KEYS.contains(&k))?;
         scene.validate_stages()?;
         let mut sections = Vec::new();
@@ -228,9 +264,12 @@ impl Model {
         let mut files_hash = 0xcbf2_9ce4_8422_2325;
         for f in sections.iter().flat_map(|(_, info)| &info.files) {
             let bytes = std::fs::read(f).map_err(|e| ConfigError::Parse(format!("{file}: cannot read {}: {e}", f.display())))?;
-            files_hash = fnv1a(fnv1a(files_hash, f.display().to_string().as_bytes()), &bytes);
+            // The file's name and contents, not where it lies: a copied document tree
+            // hashes the same.
+            let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            files_hash = fnv1a(fnv1a(files_hash, name.as_bytes()), &bytes);
         }
-        let model = Model { doc, file: file.into(), base_dir: base_dir.into(), scene, sections, files_hash, registry };
+        let model = Model { doc, expanded, file: file.into(), base_dir: base_dir.into(), scene, sections, files_hash, registry };
         model.check_bounds()?;
         Ok(model)
     }
@@ -257,7 +296,7 @@ impl Model {
 
     /// The number at `path` (see [`get_path`] for the path syntax).
     pub fn get(&self, path: &str) -> Result<f64, ConfigError> {
-        let v = get_path(&self.doc, path)?;
+        let v = get_path(&self.expanded, path)?;
         v.as_float()
             .or_else(|| v.as_integer().map(|i| i as f64))
             .ok_or_else(|| ConfigError::invalid(path, v.to_string(), "is not a number; use `set_value` for other values"))
@@ -269,7 +308,7 @@ impl Model {
         if !value.is_finite() {
             return Err(ConfigError::invalid(path, value, "must be a finite number"));
         }
-        let old = get_path(&self.doc, path).ok().cloned();
+        let old = get_path(&self.expanded, path).ok().cloned();
         // Whole numbers stay integers where the document had one or had none (a
         // count must stay an integer; a float field reads an integer too).
         let v = match old {
@@ -281,13 +320,29 @@ impl Model {
     }
 
     /// Sets any value (a string, an array ...) at `path`, checking the document again.
+    ///
+    /// A value a section generated ([`Section::expand`]) is overridden in the
+    /// document: a named element (`material.straw_P1`) gets an entry of its own there
+    /// holding just its name and the new value, which wins over the generated one.
     pub fn set_value(&mut self, path: &str, value: toml::Value) -> Result<(), ConfigError> {
         let mut doc = self.doc.clone();
-        set_path(&mut doc, path, value)?;
+        let generated_only = get_path(&doc, path).is_err() && get_path(&self.expanded, path).is_ok();
+        if generated_only && !path::make_room(&mut doc, &self.expanded, path) {
+            return Err(by_index(path, &value));
+        }
+        set_path(&mut doc, path, value.clone())?;
         let text = toml::to_string(&doc).map_err(|e| ConfigError::invalid(path, "?", format!("cannot write the document: {e}")))?;
         let next = Self::parse(&text, &self.file, &self.base_dir, self.registry.clone())?;
+        if generated_only && get_path(&next.expanded, path).ok() != Some(&value) {
+            return Err(by_index(path, &value));
+        }
         *self = Model { file: self.file.clone(), ..next };
         Ok(())
+    }
+
+    /// The document with what its sections generate, as TOML: what a run reads.
+    pub fn expanded_toml(&self) -> String {
+        toml::to_string(&self.expanded).unwrap_or_default()
     }
 
     /// Applies `path=value` settings (the command line's `--set`).
@@ -342,13 +397,17 @@ impl Model {
     }
 
     /// The run-cache key: [`physics_hash`](Self::physics_hash), the registered
-    /// effects and sections, and the code version ([`code_version`]), as 32 hex digits.
+    /// effects, the sections the document uses, and the code version
+    /// ([`code_version`]), as 32 hex digits.
     pub fn hash(&self) -> String {
         let mut code = code_version();
         for e in self.registry.effects.iter() {
             code.push_str(&format!("|{}:{}:{:?}", e.keyword, e.stage.keyword(), e.params));
         }
-        for s in self.registry.sections() {
+        // Only the sections the document uses: one a program registers but the document
+        // does not use cannot change its result.
+        for (k, _) in &self.sections {
+            let s = &self.registry.sections[*k];
             code.push_str(&format!("|section {}:{:?}", s.name(), s.keys()));
         }
         let physics = self.physics_hash();
@@ -367,6 +426,7 @@ impl Model {
         let mut scene = self.scene.clone();
         scene.run.threads = 0;
         scene.output = crate::scene::OutputSettings::default();
+        scene.record.clear();
         let mut map = serde_json::Map::new();
         map.insert("scene".into(), serde_json::to_value(&scene).unwrap_or_default());
         for (k, info) in &self.sections {
@@ -378,13 +438,60 @@ impl Model {
     /// Builds the simulation: the scene, then each section's force providers.
     pub fn build(&self) -> Result<Simulation, ConfigError> {
         let mut sim = Simulation::from_scene(&self.scene, &self.registry.effects)?;
-        let text = self.to_toml();
+        let text = self.expanded_toml();
         for (k, _) in &self.sections {
             let s = &self.registry.sections[*k];
             let part = Part { text: &text, keys: s.keys(), file: &self.file, base_dir: &self.base_dir };
             s.build(&part, &mut sim, &self.registry.effects)?;
         }
         Ok(sim)
+    }
+}
+
+fn by_index(path: &str, value: &toml::Value) -> ConfigError {
+    ConfigError::invalid(
+        path,
+        value,
+        "names generated content the document cannot override (an element picked by index); pick it by name, or change what generates it",
+    )
+}
+
+/// Merges `top` over `base`: tables merge key by key, arrays of tables merge element
+/// by element where an element of `top` names one of `base` (the same `name`, or the
+/// same `materials`/`types` pair) and are appended otherwise (so `[[particles]]`
+/// sources add up, `base`'s first), anything else in `top` replaces.
+///
+/// ```
+/// let mut base: toml::Table = toml::from_str("a = 1\n[[material]]\nname = \"s\"\ndensity = 1.0\npoisson = 0.3").unwrap();
+/// let top: toml::Table = toml::from_str("b = 2\n[[material]]\nname = \"s\"\ndensity = 2.0").unwrap();
+/// dem_core::model::merge_under(&mut base, top);
+/// assert_eq!(base["material"][0]["density"].as_float(), Some(2.0));
+/// assert_eq!(base["material"][0]["poisson"].as_float(), Some(0.3));
+/// assert_eq!(base["b"].as_integer(), Some(2));
+/// ```
+pub fn merge_under(base: &mut toml::Table, top: toml::Table) {
+    for (key, value) in top {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(t)) => merge_under(b, t),
+            (Some(toml::Value::Array(b)), toml::Value::Array(t))
+                if b.iter().chain(&t).all(toml::Value::is_table) && !b.is_empty() && !t.is_empty() =>
+            {
+                for element in t {
+                    let same = path::identity(&element).and_then(|id| b.iter().position(|e| path::identity(e).as_ref() == Some(&id)));
+                    match (same, element) {
+                        (Some(i), toml::Value::Table(e)) => {
+                            if let toml::Value::Table(target) = &mut b[i] {
+                                merge_under(target, e)
+                            }
+                        }
+                        (_, element) => b.push(element),
+                    }
+                }
+            }
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
     }
 }
 

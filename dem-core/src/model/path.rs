@@ -96,6 +96,68 @@ fn set_in_value(v: &mut toml::Value, path: &str, segs: &[&str], k: usize, value:
     }
 }
 
+/// What names an element of an array of tables: its `name`, or its `materials` or
+/// `types` pair (sorted, so either order is the same element), as a table holding
+/// just that key.
+pub(crate) fn identity(e: &toml::Value) -> Option<toml::Table> {
+    let t = e.as_table()?;
+    let mut id = toml::Table::new();
+    if let Some(n) = t.get("name").filter(|n| n.is_str()) {
+        id.insert("name".into(), n.clone());
+        return Some(id);
+    }
+    for key in ["materials", "types"] {
+        if let Some(toml::Value::Array(pair)) = t.get(key) {
+            let mut pair = pair.clone();
+            pair.sort_by(|a, b| a.as_str().cmp(&b.as_str()));
+            id.insert(key.into(), toml::Value::Array(pair));
+            return Some(id);
+        }
+    }
+    None
+}
+
+/// Makes in `doc` the tables and named array elements that `path` passes through in
+/// `full` (the document over generated content), each element holding only what
+/// names it, so that [`set_path`] can then set the value there as an override.
+/// Elements picked by index cannot be: false when the path picks one.
+pub(crate) fn make_room(doc: &mut toml::Table, full: &toml::Table, path: &str) -> bool {
+    let segs: Vec<&str> = path.split('.').collect();
+    room_in_table(doc, full, &segs, 0)
+}
+
+fn room_in_table(t: &mut toml::Table, full: &toml::Table, segs: &[&str], k: usize) -> bool {
+    if k + 1 >= segs.len() {
+        return true;
+    }
+    let Some(fk) = canonical_key(full, segs[k]) else { return true };
+    let key = canonical_key(t, segs[k]).unwrap_or(fk).to_string();
+    match &full[fk] {
+        toml::Value::Table(ft) => match t.entry(key).or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+            toml::Value::Table(tt) => room_in_table(tt, ft, segs, k + 1),
+            _ => true,
+        },
+        toml::Value::Array(fa) => {
+            let rest = &segs[k + 1..];
+            let Some((i, used)) = pick(fa, rest) else { return true };
+            let Some(id) = identity(&fa[i]).filter(|_| rest[0].parse::<usize>().is_err()) else { return false };
+            let toml::Value::Array(ta) = t.entry(key).or_insert_with(|| toml::Value::Array(Vec::new())) else { return true };
+            let j = match pick(ta, rest) {
+                Some((j, _)) => j,
+                None => {
+                    ta.push(toml::Value::Table(id));
+                    ta.len() - 1
+                }
+            };
+            match (&mut ta[j], &fa[i]) {
+                (toml::Value::Table(te), toml::Value::Table(fe)) => room_in_table(te, fe, segs, k + 1 + used),
+                _ => true,
+            }
+        }
+        _ => true,
+    }
+}
+
 fn is_scalar(v: &toml::Value) -> bool {
     !(v.is_table() || v.is_array())
 }

@@ -213,10 +213,16 @@ impl Simulation {
     }
 
     /// Adds a force provider (walls, bonds). Its time-step limit is checked against
-    /// the current step, and the forces are recomputed with it.
+    /// the current step (a step the scene derived, `run.dt` absent, is lowered to
+    /// `safety` x the new limit before the first step), and the forces are
+    /// recomputed with it.
     pub fn add_provider(&mut self, provider: Box<dyn ForceProvider>) -> Result<(), ConfigError> {
         if let Some(l) = provider.stable_time_step(&self.particles) {
             self.limit.providers.push(l);
+        }
+        if self.scene.run.dt.is_none() && self.step == 0 && self.dt > self.limit.limit() {
+            self.dt = self.limit.limit();
+            self.next_far = None;
         }
         Self::check_dt(self.dt, &self.limit, self.scene.run.allow_large_time_step)?;
         self.providers.push(provider);
