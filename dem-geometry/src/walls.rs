@@ -472,6 +472,42 @@ impl WallRt {
         self.plane.filter(|_| self.laws.iter().flatten().all(|l| !l.has_reach()))
     }
 
+    /// Whether the wall keeps its orientation whatever happens (fixed or translating:
+    /// every point of it moves by the displacement), so that a sphere that stays
+    /// farther from it than the relative motion since a test cannot touch it.
+    fn translates_only(&self) -> bool {
+        matches!(self.wall.motion, Motion::Fixed | Motion::Linear { .. } | Motion::Schedule { .. } | Motion::Servo { .. })
+            && self.pose.angle == 0.0
+    }
+
+    /// Whether a sphere of radius (plus reach) `r` at `x` could give a contact
+    /// ([`touches`](Self::touches) not empty) after it and the wall moved, relative to
+    /// each other, by at most `margin` (the wall without rotating). Conservative: true
+    /// where unsure (meshes always).
+    fn may_touch(&self, x: &Vec3, r: f64, margin: f64) -> bool {
+        match &self.wall.shape {
+            Shape::Plane { .. } => {
+                let (p, n) = self.plane.expect("set by update_transform");
+                (x - p).dot(&n) < r + margin
+            }
+            Shape::Cylinder { point, axis, radius, length, inside } => {
+                // The axial position, the distance from the axis and so the distance to
+                // the surface change by at most the motion (1-Lipschitz).
+                let rel = self.rot.inverse() * (x - self.tr) - point;
+                let ax = rel.dot(axis);
+                if let Some(l) = length
+                    && (ax < -margin || ax > *l + margin)
+                {
+                    return false;
+                }
+                let rho = (rel - axis * ax).norm();
+                let d = if *inside { radius - rho } else { rho - radius };
+                d > -margin && d < r + margin
+            }
+            Shape::Mesh(_) => true,
+        }
+    }
+
     /// Contacts of a sphere (world frame).
     fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
         match &self.wall.shape {
@@ -601,10 +637,26 @@ pub struct Walls {
     draw_size: f64,
     max_velocity: f64,
     shared: Arc<Mutex<Shared>>,
-    /// Per particle, whether it may touch a wall before the next pair-list build (set at
-    /// list builds when every wall is a fixed plane with a contact-only law; `None`
-    /// otherwise, and then every particle takes the plane test each step).
-    near: Option<Vec<bool>>,
+    /// Per particle, whether it may touch a wall before the next pair-list build or
+    /// before a wall has moved more than the list's margin (set at list builds when
+    /// every wall is a plane or an analytic cylinder that translates at most; `None`
+    /// otherwise, and then every particle takes the test of every wall each step).
+    near: Option<Near>,
+}
+
+/// The particles that may touch a wall (see [`Walls::near`]): which, and the margins
+/// they were marked with.
+#[derive(Clone, Debug)]
+struct Near {
+    /// Per particle.
+    near: Vec<bool>,
+    /// Each wall's displacement when they were marked [m].
+    displacement: Vec<Vec3>,
+    /// How far a wall may move from there before they are marked again [m].
+    wall_margin: f64,
+    /// How far a particle moves at most from its position at the last list build
+    /// (half the skin) [m].
+    max_move: f64,
 }
 
 impl Walls {
@@ -753,6 +805,30 @@ impl Walls {
     }
 }
 
+impl Walls {
+    /// The particles that may touch some wall while each moves at most `particle_move`
+    /// from where it is now and each wall at most `wall_margin` from its current pose
+    /// (`max_move`: the list's bound, kept for marking again). `None` when a wall may
+    /// rotate or is a mesh: then every particle takes every wall's test.
+    fn mark_near(&self, particles: &Particles, particle_move: f64, wall_margin: f64, max_move: f64) -> Option<Near> {
+        if !self.walls.iter().all(|w| w.translates_only() && !matches!(w.wall.shape, Shape::Mesh(_))) {
+            return None;
+        }
+        let margin = (particle_move + wall_margin) * (1.0 + 1e-9);
+        let near = (0..particles.len())
+            .map(|i| {
+                let (x, r, kind) = (particles.pos[i], particles.radius[i], particles.kind[i] as usize);
+                self.walls.iter().any(|w| {
+                    let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { return false };
+                    let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
+                    w.may_touch(&x, r + reach + 1e-9 * r, margin)
+                })
+            })
+            .collect();
+        Some(Near { near, displacement: self.walls.iter().map(|w| w.pose.displacement).collect(), wall_margin, max_move })
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn particle_walls(
@@ -885,26 +961,18 @@ impl ForceProvider for Walls {
         }
     }
 
-    /// Marks the particles that may reach a wall before the next list build: those
-    /// closer to some plane than their radius plus `max_move` (and a relative margin for
-    /// rounding). The others need no test at all until then (LIGGGHTS keeps a neighbour
-    /// list for its walls the same way). Only for fixed planes with contact-only laws.
+    /// Marks the particles that may reach a wall before the next list build, or before
+    /// a wall has moved `max_move` from where it is now: those closer to some wall than
+    /// their radius, their law's reach and the motion of both (`max_move` each, and a
+    /// relative margin for rounding). The others need no test at all until then
+    /// (LIGGGHTS keeps a neighbour list for its walls the same way). For planes and
+    /// analytic cylinders, fixed or translating (a tube that lifts); a wall that has
+    /// moved farther has the particles marked again in `add_forces`.
     fn on_list_build(&mut self, particles: &Particles, max_move: f64) {
         for w in &mut self.walls {
             w.update_transform();
         }
-        let planes: Option<Vec<(Vec3, Vec3)>> =
-            self.walls.iter().map(|w| w.contact_only_plane().filter(|_| matches!(w.wall.motion, Motion::Fixed))).collect();
-        self.near = planes.map(|planes| {
-            let margin = max_move * (1.0 + 1e-9);
-            (0..particles.len())
-                .map(|i| {
-                    let (x, r) = (particles.pos[i], particles.radius[i]);
-                    let reach = r + margin + 1e-9 * r;
-                    planes.iter().any(|(point, normal)| (x - point).dot(normal) < reach)
-                })
-                .collect()
-        });
+        self.near = self.mark_near(particles, max_move, max_move, max_move);
     }
 
     fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {
@@ -929,6 +997,19 @@ impl ForceProvider for Walls {
             w.advance(ctx.time);
             w.update_transform();
         }
+        // A wall that moved farther than the margin the particles were marked with:
+        // mark them again from here. Each particle is within `max_move` of where it was
+        // at the list build and stays so until the next, so within twice that of here.
+        if let Some(nr) = &self.near
+            && self
+                .walls
+                .iter()
+                .zip(&nr.displacement)
+                .any(|(w, d0)| !w.translates_only() || (w.pose.displacement - d0).norm() > nr.wall_margin)
+        {
+            let (m, wall) = (nr.max_move, nr.wall_margin);
+            self.near = self.mark_near(particles, 2.0 * m, wall, m);
+        }
         let n = particles.len();
         self.hist.resize(n, Vec::new());
         let nw = self.walls.len();
@@ -942,7 +1023,7 @@ impl ForceProvider for Walls {
         // that test, in one tight loop, skips most particles.
         let planes: Option<Vec<(Vec3, Vec3)>> = walls.iter().map(WallRt::contact_only_plane).collect();
         let (pos, radius) = (&particles.pos, &particles.radius);
-        let near = self.near.as_deref().filter(|v| v.len() == n);
+        let near = self.near.as_ref().map(|v| v.near.as_slice()).filter(|v| v.len() == n);
         let accs: Vec<Acc> = force
             .par_chunks_mut(CHUNK)
             .zip(torque.par_chunks_mut(CHUNK))
