@@ -76,6 +76,7 @@
 pub mod breaks;
 pub mod compare;
 pub mod curve;
+pub mod diagnose;
 pub mod error;
 pub mod io;
 pub mod measurement;
