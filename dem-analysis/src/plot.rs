@@ -437,6 +437,12 @@ pub fn load_displacement_svg(curve: &Curve, analysis: &CurveAnalysis) -> Result<
 
 /// Cumulative bond breaks per group over time, one line per group.
 pub fn breaks_svg(series: &BreakSeries) -> Result<String> {
+    breaks_svg_over(series, "time [s]")
+}
+
+/// Cumulative bond breaks per group over `series.time` read as the quantity `x_label`
+/// (a crush test's platen displacement, say), one line per group.
+pub fn breaks_svg_over(series: &BreakSeries, x_label: &str) -> Result<String> {
     let what = "bond breaks";
     let (x0, x1) = range(series.time.iter().copied());
     let ymax = series.counts.values().flat_map(|v| v.iter().copied()).max().unwrap_or(0) as f64;
@@ -451,7 +457,7 @@ pub fn breaks_svg(series: &BreakSeries) -> Result<String> {
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, 0.0..(ymax * 1.05).max(1.0))
             .map_err(|e| AnalysisError::plot(what, e))?;
-        chart.configure_mesh().x_desc("time [s]").y_desc("broken bonds").draw().map_err(|e| AnalysisError::plot(what, e))?;
+        chart.configure_mesh().x_desc(x_label).y_desc("broken bonds").draw().map_err(|e| AnalysisError::plot(what, e))?;
         for (i, (group, counts)) in series.counts.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             chart

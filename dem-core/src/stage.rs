@@ -35,7 +35,8 @@
 //! ```
 //!
 //! Quantities for conditions and records: `time`, `stage_time`, `kinetic_energy` [J],
-//! `kinetic_energy_per_particle` [J], `max_speed` [m/s], `particles`, `removed`, and
+//! `kinetic_energy_per_particle` [J], `max_speed` [m/s], `contact_energy` [J],
+//! `particles`, `removed`, and
 //! whatever the force providers report ([`ForceProvider::observe`](crate::ForceProvider::observe):
 //! `wall.<name>.displacement`, `wall.<name>.force`, `bonds.broken` ...).
 

@@ -42,16 +42,10 @@ pub const EXPERIMENT: &str = "cylinder_lift";
 /// What a cached pile run holds; the version is part of the key.
 pub const OBSERVABLES_VERSION: &str = "pile-observables-v1";
 
-/// Every effect and section of the workspace that a pile document uses: dem-core's,
-/// dem-jkr's, dem-geometry's and dem-bonds'. The model hash covers the registered
-/// effects and sections, so a model read with another registry (the `straw` binary's,
-/// when it registers more sections) has other run keys.
+/// The workspace's registry ([`crate::registry`]), the one the `straw` command uses, so
+/// that a document has one run key however it is run.
 pub fn registry() -> ModelRegistry {
-    let mut r = ModelRegistry::with_core();
-    dem_jkr::register(r.effects_mut());
-    dem_geometry::register(&mut r);
-    dem_bonds::register(&mut r);
-    r
+    crate::registry()
 }
 
 /// How to compare.

@@ -302,13 +302,20 @@ fn the_radial_scale_weakens_bonds_toward_the_centre() {
         assert!((b.params.sn / base.sn - fk).abs() < 1e-12 && (b.params.st / base.st - fk).abs() < 1e-12);
         assert_eq!(b.params.radius, base.radius);
     }
-    // A model document cannot hold it yet: refused, naming the key.
-    let err = stem.model_toml("t.toml", 1e-7).unwrap_err().to_string();
-    assert!(err.contains("bonds.radial_scale"), "{err}");
+    // A model document holds it as dem-bonds' `[bonds.radial_scale]`: the document's
+    // bonds carry the same parameters, bond for bond.
+    let text = stem.model_toml("t.toml", 1e-7).unwrap();
+    assert!(text.contains("radial_scale"), "{text}");
     let mut registry = ModelRegistry::with_core();
     dem_bonds::register(&mut registry);
-    let err = stem.model(&registry).unwrap_err().to_string();
-    assert!(err.contains("bonds.radial_scale"), "{err}");
+    let model = stem.model(&registry).unwrap();
+    assert_eq!(model.get("bonds.radial_scale.strength_at_centre").unwrap(), 0.5);
+    let built = model.build().unwrap();
+    assert_eq!(built.observe("bonds.intact"), Some(set.len() as f64));
+    // The network's stable step depends on every bond's stiffness: the same.
+    let (direct, _) = set.critical_time_step(sim.particles()).unwrap();
+    let from_doc = built.providers().iter().find_map(|p| p.stable_time_step(built.particles())).unwrap().0;
+    assert_eq!(from_doc, direct);
 }
 
 #[test]
@@ -356,4 +363,55 @@ fn full_stem_builds_with_the_analytic_counts() {
     assert!(t.elapsed().as_secs_f64() < 120.0, "straw build --preset full took {:.1} s", t.elapsed().as_secs_f64());
     let lines = std::fs::read_to_string(dir.0.join("particles.csv")).unwrap().lines().count();
     assert_eq!(lines, stem.particles.len() + 1);
+}
+
+/// VTK 9.1 (Debian's python3-vtk9 for /usr/bin/python3) opens what `straw build` writes:
+/// the `.pvd` index, the particles with type and radius, the bonds as lines with group
+/// and type. Without python3-vtk9 the test says so and passes (CI installs it).
+#[test]
+fn stem_vtk_files_open_in_vtk_9_1() {
+    const PYTHON: &str = "/usr/bin/python3";
+    let has_vtk = Command::new(PYTHON).args(["-c", "import vtkmodules.vtkIOXML"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !has_vtk {
+        eprintln!("skipped: install python3-vtk9 for /usr/bin/python3 to read the stem with VTK 9.1");
+        return;
+    }
+    let dir = scratch("vtk9");
+    let out = Command::new(env!("CARGO_BIN_EXE_straw")).args(["build", "--preset", "section-20", "--out"]).arg(&dir.0).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let script = r#"
+import os, sys, xml.etree.ElementTree as ET
+from vtkmodules.vtkCommonCore import vtkOutputWindow, vtkStringOutputWindow, vtkVersion
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+log = vtkStringOutputWindow(); vtkOutputWindow.SetInstance(log)
+pvd = sys.argv[1]
+for ds in ET.parse(pvd).getroot().iter("DataSet"):
+    r = vtkXMLUnstructuredGridReader(); r.SetFileName(os.path.join(os.path.dirname(pvd), ds.get("file"))); r.Update()
+    g = r.GetOutput()
+    pd = [g.GetPointData().GetArrayName(i) for i in range(g.GetPointData().GetNumberOfArrays())]
+    cd = [g.GetCellData().GetArrayName(i) for i in range(g.GetCellData().GetNumberOfArrays())]
+    line_cells = sum(1 for c in range(g.GetNumberOfCells()) if g.GetCellType(c) == 3)
+    print(ds.get("name"), r.GetErrorCode(), g.GetNumberOfPoints(), g.GetNumberOfCells(), line_cells, ",".join(pd), ",".join(cd))
+print("version", vtkVersion.GetVTKVersion(), "log", repr(log.GetOutput()))
+"#;
+    let run = Command::new(PYTHON).arg("-c").arg(script).arg(dir.0.join("stem.pvd")).output().unwrap();
+    let text = String::from_utf8_lossy(&run.stdout).to_string();
+    assert!(run.status.success(), "{text}\n{}", String::from_utf8_lossy(&run.stderr));
+    let stem = preset("section-20");
+    let bonds = stem.bonds(&stem.simulation(&EffectRegistry::with_core()).unwrap()).unwrap().len();
+    let n = stem.particles.len();
+    let lines: Vec<&str> = text.lines().collect();
+    let part = lines.iter().find(|l| l.starts_with("particles ")).unwrap_or_else(|| panic!("{text}"));
+    let f: Vec<&str> = part.split(' ').collect();
+    assert_eq!((f[1], f[2].parse::<usize>().unwrap()), ("0", n), "{part}");
+    assert!(f[5].split(',').any(|a| a == "type") && f[5].split(',').any(|a| a == "radius"), "{part}");
+    let bond = lines.iter().find(|l| l.starts_with("bonds ")).unwrap_or_else(|| panic!("{text}"));
+    let f: Vec<&str> = bond.split(' ').collect();
+    assert_eq!(
+        (f[1], f[2].parse::<usize>().unwrap(), f[3].parse::<usize>().unwrap(), f[4].parse::<usize>().unwrap()),
+        ("0", n, bonds, bonds),
+        "{bond}"
+    );
+    assert!(f[6].split(',').any(|a| a == "group") && f[6].split(',').any(|a| a == "type"), "{bond}");
+    assert!(text.contains("version 9.1") && text.contains("log ''"), "{text}");
 }

@@ -269,13 +269,26 @@ impl Experiment {
 
     /// Runs the remaining stages, writing frames and checkpoints into the scene's
     /// `output.dir` (if any). `progress(sim, stage)` is called after every step.
-    pub fn run(&mut self, progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+    pub fn run(&mut self, progress: impl FnMut(&Simulation, &str) + Send) -> Result<ExperimentSummary, RunError> {
         self.run_through(None, progress)
     }
 
     /// Runs the remaining stages up to and including `last` (all when `None`): a fill
     /// that other runs branch from stops after its fill.
-    pub fn run_through(&mut self, last: Option<&str>, mut progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
+    ///
+    /// The stages run inside the simulation's worker pool
+    /// ([`Simulation::thread_pool`]): a step taken from outside it hands itself to a
+    /// pool thread and waits, a large share of a step of a few thousand particles.
+    pub fn run_through(
+        &mut self,
+        last: Option<&str>,
+        progress: impl FnMut(&Simulation, &str) + Send,
+    ) -> Result<ExperimentSummary, RunError> {
+        let pool = self.sim.thread_pool();
+        pool.install(|| self.run_stages(last, progress))
+    }
+
+    fn run_stages(&mut self, last: Option<&str>, mut progress: impl FnMut(&Simulation, &str)) -> Result<ExperimentSummary, RunError> {
         let end = match last {
             None => self.stages.len(),
             Some(name) => {

@@ -212,7 +212,8 @@ impl Simulation {
 
     /// A quantity by name: `time`, `steps`, `kinetic_energy` [J],
     /// `kinetic_energy_per_particle` [J], `max_speed` [m/s], `particles`, `removed`,
-    /// or one a force provider measures ([`ForceProvider::observe`]).
+    /// `contact_energy` (elastic energy held in the contacts [J]), or one a force
+    /// provider measures ([`ForceProvider::observe`]).
     pub fn observe(&self, quantity: &str) -> Option<f64> {
         let p = &self.particles;
         let moving = || (0..p.len()).filter(|&i| !p.is_frozen(i));
@@ -226,15 +227,17 @@ impl Simulation {
             "kinetic_energy" => Some(kinetic()),
             "kinetic_energy_per_particle" => Some(kinetic() / moving().count().max(1) as f64),
             "max_speed" => Some(moving().map(|i| p.vel[i].norm()).fold(0.0, f64::max)),
+            "contact_energy" => Some(self.energy().contact_elastic),
             _ => self.providers.iter().find_map(|pr| pr.observe(quantity)),
         }
     }
 
     /// The names [`observe`](Self::observe) answers.
     pub fn observables(&self) -> Vec<String> {
-        let mut out: Vec<String> = ["time", "steps", "particles", "removed", "kinetic_energy", "kinetic_energy_per_particle", "max_speed"]
-            .map(String::from)
-            .to_vec();
+        let mut out: Vec<String> =
+            ["time", "steps", "particles", "removed", "kinetic_energy", "kinetic_energy_per_particle", "max_speed", "contact_energy"]
+                .map(String::from)
+                .to_vec();
         for pr in &self.providers {
             out.extend(pr.observables());
         }

@@ -50,10 +50,12 @@
 
 mod export;
 mod layout;
+mod section;
 mod spec;
 
 pub use export::{BondRecord, ExportSummary, bond_records, write_bonds_csv, write_lammps_data, write_particles_csv, write_vtk};
 pub use layout::{Counts, Ring, analytic_counts, is_dense_layer, is_void_site, pair_types, rings, site_present, site_type};
+pub use section::{StemPart, StemSection, register};
 pub use spec::{BondRule, Coefficients, Elastic, Geometry, Interactions, Layer, Materials, Porous, RadialScale, Solid, StemSpec, Types};
 
 use dem_bonds::{BondOptions, BondSet, BondTable};
@@ -186,7 +188,7 @@ impl Stem {
     /// (the stem's box grown by one stem radius on every side), the straw materials and
     /// Q235, the 18 particle types, the Table 1 interactions between all of them and
     /// the Hertz-Mindlin law with EPSD2 rolling friction.
-    fn header(&self) -> toml::Table {
+    pub(crate) fn header(&self) -> toml::Table {
         let s = &self.spec;
         let (big_r, len) = (s.geometry.stem_radius, s.geometry.stem_length);
         let mut materials: Vec<String> = Vec::new();
@@ -242,7 +244,7 @@ impl Stem {
 
     /// One list source per type, in type order (so ids are the indices of
     /// [`Stem::particles`]).
-    fn sources(&self) -> Vec<ParticleSource> {
+    pub(crate) fn sources(&self) -> Vec<ParticleSource> {
         let mut out = Vec::new();
         let mut start = 0;
         while start < self.particles.len() {
@@ -280,27 +282,24 @@ impl Stem {
     pub fn bonds(&self, sim: &Simulation) -> Result<BondSet, StemError> {
         let options = BondOptions { gap_factor: self.spec.bonds.distance_factor, ..BondOptions::default() };
         let mut set = BondSet::create(sim, &self.table, &options).map_err(|e| StemError::invalid("bonds", &self.spec.bonds.table, e))?;
-        let scale = self.spec.bonds.radial_scale;
+        let scale = self.radial_scale();
         if !scale.is_off() {
-            let p = sim.particles();
-            let big_r = self.spec.geometry.stem_radius;
-            let factors: Vec<(f64, f64)> = (0..set.len())
-                .map(|k| {
-                    let (a, b) = set.indices(k);
-                    let m = (p.pos[a] + p.pos[b]) * 0.5;
-                    scale.at((m.y * m.y + m.z * m.z).sqrt(), big_r)
-                })
-                .collect();
-            set.map_params(|k, q| {
-                let (fs, fk) = factors[k];
-                q.sigma_c *= fs;
-                q.tau_c *= fs;
-                q.sn *= fk;
-                q.st *= fk;
-            })
-            .map_err(|e| StemError::invalid("bonds.radial_scale", "?", e))?;
+            set.apply_radial_scale(sim.particles(), &scale).map_err(|e| StemError::invalid("bonds.radial_scale", "?", e))?;
         }
         Ok(set)
+    }
+
+    /// The stem file's radial bond profile as dem-bonds' [`dem_bonds::RadialScale`]
+    /// (axis x through the origin, radius the stem's).
+    pub fn radial_scale(&self) -> dem_bonds::RadialScale {
+        let r = self.spec.bonds.radial_scale;
+        dem_bonds::RadialScale {
+            origin: [0.0; 3],
+            axis: [1.0, 0.0, 0.0],
+            radius: self.spec.geometry.stem_radius,
+            strength_at_centre: r.strength_at_centre,
+            stiffness_at_centre: r.stiffness_at_centre,
+        }
     }
 
     /// A time step for runs of the stem with its bonds [s]: the scene's own (its
@@ -322,11 +321,8 @@ impl Stem {
     /// [`Stem::stable_dt`]) and a `[bonds]` section with `table` = `table_path` (as the
     /// document will find it) and `gap_factor` = `distance_factor`. No stages: an
     /// experiment adds its walls and stages.
-    ///
-    /// The radial bond scale is not expressible in a document (the `[bonds]` section
-    /// has only global factors): a stem with it on is refused here.
+    /// The radial bond profile, when on, is written as `[bonds.radial_scale]`.
     pub fn model_toml(&self, table_path: &str, dt: f64) -> Result<String, StemError> {
-        self.check_document()?;
         if !(dt.is_finite() && dt > 0.0) {
             return Err(StemError::invalid("run.dt", dt, "give a finite time step > 0 (Stem::stable_dt)"));
         }
@@ -339,27 +335,18 @@ impl Stem {
         let mut bonds = toml::Table::new();
         bonds.insert("table".into(), toml::Value::String(table_path.into()));
         bonds.insert("gap_factor".into(), toml::Value::Float(self.spec.bonds.distance_factor));
+        if !self.spec.bonds.radial_scale.is_off() {
+            let scale = toml::Value::try_from(self.radial_scale()).map_err(|e| StemError::new(format!("bonds.radial_scale: {e}")))?;
+            bonds.insert("radial_scale".into(), scale);
+        }
         doc.insert("bonds".into(), toml::Value::Table(bonds));
         toml::to_string(&doc).map_err(|e| StemError::new(format!("cannot write the model document: {e}")))
-    }
-
-    /// Refuses what a model document cannot hold (the radial bond scale).
-    fn check_document(&self) -> Result<(), StemError> {
-        if self.spec.bonds.radial_scale.is_off() {
-            return Ok(());
-        }
-        Err(StemError::invalid(
-            "bonds.radial_scale",
-            "on",
-            "a model document's [bonds] section has no radial profile yet; set both factors to 1.0, or build the bonds with Stem::bonds",
-        ))
     }
 
     /// The stem as a [`Model`] (the document of [`Stem::model_toml`], its bond table
     /// path the stem file's, relative to the stem file's directory, its time step
     /// [`Stem::stable_dt`] of the stem's own bonds).
     pub fn model(&self, registry: &ModelRegistry) -> Result<Model, StemError> {
-        self.check_document()?;
         let sim = self.simulation(registry.effects())?;
         let dt = Self::stable_dt(&sim, &self.bonds(&sim)?);
         drop(sim);
