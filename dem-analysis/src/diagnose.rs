@@ -227,6 +227,13 @@ pub struct CandidateScore {
     pub value_interval: (f64, f64),
     /// Part of the signature's norm^2 that re-tuning absorbs (1: all of it).
     pub absorbed_fraction: f64,
+    /// How much correlations between the observables inflate the noise along this
+    /// signature (1: independent): the variance over the baseline seeds of the projection
+    /// of each run onto the whitened, re-tuned signature, against what independent
+    /// observables would give (at least 1). `z` is divided by its square root and the
+    /// intervals widened by it (the slices and their mean, or neighbouring profile points,
+    /// move together and must not count as independent evidence).
+    pub design_effect: f64,
     /// The signature's standard score against its own seed noise (how clearly the probe
     /// moved anything; `None` with one seed).
     pub signature_z: Option<f64>,
@@ -467,6 +474,24 @@ fn signature(p: &Probe, baseline: &[Vec<f64>], n: usize) -> Result<(Vec<f64>, Ve
     Ok((mean, se, pairs))
 }
 
+/// The design effect of the whitened direction `a` over the used observables (see
+/// [`CandidateScore::design_effect`]); 1 with fewer than three seeds.
+fn design_effect(baseline: &[Vec<f64>], used: &[usize], sigma: &[f64], a: &[f64], obs: &[ObservableResidual]) -> f64 {
+    let t: Vec<f64> = baseline
+        .iter()
+        .map(|row| used.iter().zip(sigma).zip(a).map(|((&i, s), ai)| ai * row[i] / s).sum::<f64>())
+        .filter(|v| v.is_finite())
+        .collect();
+    let r = t.len();
+    if r < 3 {
+        return 1.0;
+    }
+    let m = t.iter().sum::<f64>() / r as f64;
+    let var = t.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (r - 1) as f64;
+    let indep: f64 = a.iter().zip(obs).map(|(ai, o)| (ai * o.seed_std / o.sigma).powi(2)).sum();
+    if indep > 0.0 && var.is_finite() { (var / indep).max(1.0) } else { 1.0 }
+}
+
 /// The linear fit of one projected signature against a residual.
 struct Fit {
     step: f64,
@@ -662,7 +687,14 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             })
             .collect();
         let (mut bv, mut bf) = (boot_value[k].clone(), boot_frac[k].clone());
-        let claimed = beyond_noise && f.z >= opts.claim_z;
+        let de = design_effect(&input.baseline, &used, &sig_of, &wpk[k], &observables);
+        let z = f.z / de.sqrt();
+        let claimed = beyond_noise && z >= opts.claim_z;
+        let widen = |(lo, hi): (f64, f64), at: f64, clip: (f64, f64)| {
+            ((at - de.sqrt() * (at - lo)).max(clip.0), (at + de.sqrt() * (hi - at)).min(clip.1))
+        };
+        let frac = if chi2_unabsorbed > 0.0 { f.drop / chi2_unabsorbed } else { 0.0 };
+        let value_after = p.value + f.step;
         ranking.push(CandidateScore {
             name: p.name.clone(),
             path: p.path.clone(),
@@ -671,14 +703,23 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             bounds: p.bounds,
             amplitude: p.amplitude,
             pairs: *pairs,
-            z: f.z,
+            z,
             feasible: f.feasible,
             claimed,
             chi2_drop: f.drop,
-            explained_fraction: if chi2_unabsorbed > 0.0 { f.drop / chi2_unabsorbed } else { 0.0 },
-            explained_interval: if bf.is_empty() { (f64::NAN, f64::NAN) } else { (percentile(&mut bf, qa), percentile(&mut bf, qb)) },
-            value_after: p.value + f.step,
-            value_interval: if bv.is_empty() { (f64::NAN, f64::NAN) } else { (percentile(&mut bv, qa), percentile(&mut bv, qb)) },
+            explained_fraction: frac,
+            explained_interval: if bf.is_empty() {
+                (f64::NAN, f64::NAN)
+            } else {
+                widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0))
+            },
+            value_after,
+            value_interval: if bv.is_empty() {
+                (f64::NAN, f64::NAN)
+            } else {
+                widen((percentile(&mut bv, qa), percentile(&mut bv, qb)), value_after, p.bounds)
+            },
+            design_effect: de,
             absorbed_fraction: if nw > 0.0 { 1.0 - norm2(&wpk[k]) / nw } else { 0.0 },
             signature_z: sig_z,
             signature: used.iter().map(|&i| m[i]).collect(),
@@ -809,8 +850,10 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
                     continue;
                 }
                 let (lo, hi) = range(p);
-                let f = fit_one(&project_out(&qs, &wk[k]), &resid, lo, hi);
-                if f.z >= opts.claim_z && best.as_ref().is_none_or(|(_, b)| f.drop > b.drop) {
+                let wq = project_out(&qs, &wk[k]);
+                let f = fit_one(&wq, &resid, lo, hi);
+                let z = f.z / design_effect(&input.baseline, &used, &sig_of, &wq, &observables).sqrt();
+                if z >= opts.claim_z && best.as_ref().is_none_or(|(_, b)| f.drop > b.drop) {
                     best = Some((k, f));
                 }
             }
@@ -939,11 +982,12 @@ fn joint_fit(q: &[Vec<f64>], cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
             return None;
         }
         n.swap(c, p);
-        for i in 0..m {
+        let pivot = n[c].clone();
+        for (i, row) in n.iter_mut().enumerate() {
             if i != c {
-                let f = n[i][c] / n[c][c];
-                for k in c..=m {
-                    n[i][k] -= f * n[c][k];
+                let f = row[c] / pivot[c];
+                for (v, q) in row.iter_mut().zip(&pivot).skip(c) {
+                    *v -= f * q;
                 }
             }
         }
@@ -992,12 +1036,12 @@ impl Diagnosis {
             self.seeds
         );
         s.push_str(&format!(
-            "  {:<4} {:<26} {:>7} {:>18} {:>34} {:>9}  claimed\n",
-            "rank", "candidate", "z", "explained [95%]", "value [95%]", "absorbed"
+            "  {:<4} {:<26} {:>7} {:>18} {:>34} {:>9} {:>6}  claimed\n",
+            "rank", "candidate", "z", "explained [95%]", "value [95%]", "absorbed", "deff"
         ));
         for (k, c) in self.ranking.iter().enumerate() {
             s.push_str(&format!(
-                "  {:<4} {:<26} {:>7.2} {:>18} {:>34} {:>8.0}%  {}\n",
+                "  {:<4} {:<26} {:>7.2} {:>18} {:>34} {:>8.0}% {:>6.2}  {}\n",
                 k + 1,
                 c.name,
                 c.z,
@@ -1009,6 +1053,7 @@ impl Diagnosis {
                 ),
                 format!("{} [{}, {}] {}", num(c.value_after), num(c.value_interval.0), num(c.value_interval.1), c.units),
                 100.0 * c.absorbed_fraction,
+                c.design_effect,
                 if c.claimed {
                     "yes"
                 } else if !c.feasible {

@@ -129,7 +129,7 @@ fn the_stem_section_generates_the_stem_as_the_generator_counts_it() {
     }
     // Stem properties and the generated bonds' profile are parameters by path.
     let paths: Vec<String> = m.params().into_iter().map(|p| p.path).collect();
-    for want in ["stem.void_fraction", "stem.distance_factor", "bonds.radial_scale.strength_at_centre", "bonds.strength_scale"] {
+    for want in ["stem.void_fraction", "bonds.gap_factor", "bonds.radial_scale.strength_at_centre", "bonds.strength_scale"] {
         assert!(paths.iter().any(|p| p == want), "{want} missing from {paths:?}");
     }
     let before = (m.hash(), m.to_toml());
@@ -168,4 +168,18 @@ fn the_shipped_crush_breaks_d_then_b_and_never_a_or_c() {
     let a = crush::analyse(&run.series, &dem_analysis::CurveOptions::default()).unwrap();
     assert_eq!(a.order.first().map(String::as_str), Some("D"), "{:?}", a.groups);
     assert!(!a.analysis.drops.is_empty());
+}
+
+#[test]
+#[ignore = "the full stem (297,360 particles, 739,335 bonds) crushed by 2.5 mm, about 15 min on 2 cores: cargo test --release -p straw-model --test crush -- --ignored"]
+fn the_full_stem_crushes_with_the_sheath_layers_breaking_first() {
+    let dir = scratch("full");
+    let mut m = crush::default_model(&straw_model::registry()).unwrap();
+    m.set_value("stem.preset", toml::Value::String("full".into())).unwrap();
+    m.set("stage.crush.until.0.above", 2.5e-3).unwrap();
+    m.set("output.every", 0.0).unwrap();
+    let run = crush::run_crush(m, &dir.0, false, |_, _| {}).unwrap();
+    let a = crush::analyse(&run.series, &dem_analysis::CurveOptions::default()).unwrap();
+    println!("{}", crush::report(&a, &run, None));
+    assert_eq!(a.order.first().map(String::as_str), Some("D"), "{:?}", a.groups);
 }

@@ -6,8 +6,7 @@
 //! [stem]
 //! file = "../stems/banana.toml"   # default: the shipped banana stem
 //! preset = "section-20"           # or axial_layers = 12, which wins (default: the file's length)
-//! void_fraction = 0.75            # optional overrides of the file's values
-//! distance_factor = 1.2
+//! void_fraction = 0.75            # optional override of the file's value
 //! ```
 //!
 //! The section generates, under the document ([`dem_core::model::Section::expand`]):
@@ -20,8 +19,9 @@
 //! `[bonds] strength_scale = 0.8` or `--set material.straw_P1.shear_modulus=5e6`
 //! change a generated stem without editing the stem file.
 //!
-//! Parameters: `stem.void_fraction`, `stem.distance_factor` (the generated bonds' are
-//! listed by dem-bonds: `bonds.strength_scale`, `bonds.radial_scale.strength_at_centre` ...).
+//! Parameters: `stem.void_fraction`; the generated bonds' are dem-bonds' own
+//! (`bonds.gap_factor`, the stem file's distance factor; `bonds.strength_scale`,
+//! `bonds.radial_scale.strength_at_centre` ...), one path for each value.
 
 use super::{Stem, StemSpec};
 use dem_core::contact::ParamInfo;
@@ -46,9 +46,6 @@ pub struct StemPart {
     /// Overrides `porous.void_fraction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub void_fraction: Option<f64>,
-    /// Overrides `bonds.distance_factor`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distance_factor: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -63,14 +60,6 @@ const VOIDS: ParamInfo = ParamInfo {
     max: 0.95,
     probe: 0.05,
     doc: "fraction of porous-tissue sites left empty in the void layers",
-};
-const DISTANCE: ParamInfo = ParamInfo {
-    name: "distance_factor",
-    units: "1",
-    min: 1.0,
-    max: 1.414,
-    probe: 0.02,
-    doc: "neighbours closer than this x (r_i + r_j) are bonded",
 };
 
 /// The `[stem]` section.
@@ -103,9 +92,6 @@ impl StemPart {
         }
         if let Some(f) = self.void_fraction {
             spec.porous.void_fraction = f;
-        }
-        if let Some(f) = self.distance_factor {
-            spec.bonds.distance_factor = f;
         }
         spec.validate().map_err(|e| config("stem", e))?;
         Ok((named, spec))
@@ -141,11 +127,7 @@ impl Section for StemSection {
         .map_err(|e| config("stem", e))?;
         t.insert("bonds".into(), toml::Value::Table(bonds));
         // The stem's values made explicit, so that they are parameters by path.
-        let resolved = StemPart {
-            void_fraction: Some(spec.porous.void_fraction),
-            distance_factor: Some(spec.bonds.distance_factor),
-            ..StemPart::default()
-        };
+        let resolved = StemPart { void_fraction: Some(spec.porous.void_fraction), ..StemPart::default() };
         t.insert("stem".into(), toml::Value::try_from(resolved).map_err(|e| config("stem", e))?);
         Ok(Some(t))
     }
@@ -165,10 +147,7 @@ impl Section for StemSection {
         Ok(SectionInfo {
             canonical,
             files: vec![file, spec.table_path()],
-            params: vec![
-                param("stem.void_fraction", spec.porous.void_fraction, VOIDS),
-                param("stem.distance_factor", spec.bonds.distance_factor, DISTANCE),
-            ],
+            params: vec![param("stem.void_fraction", spec.porous.void_fraction, VOIDS)],
         })
     }
 
