@@ -31,5 +31,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod compare;
+pub mod diagnose;
 pub mod pile;
 pub mod stem;
+pub mod synth;

@@ -8,6 +8,7 @@
 //! writes it for ParaView, as CSV and as a LAMMPS data file.
 
 mod compare_cmd;
+mod diagnose_cmd;
 mod pile_cmd;
 
 use anyhow::{Context, Result};
@@ -161,6 +162,120 @@ enum Command {
         #[arg(long = "set")]
         set: Vec<String>,
     },
+    /// Which missing effect explains the residual: every candidate probed with the same seeds, ranked by the part of the residual it explains beyond re-tuning, with intervals and warnings; report.md, diagnose.json.
+    Diagnose {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The measurement file (TOML, CSV or JSON).
+        #[arg(long)]
+        measurements: PathBuf,
+        /// Candidates, comma-separated (default: all shipped: jkr, rolling, friction, wall-friction, restitution).
+        #[arg(long, value_delimiter = ',')]
+        candidates: Vec<String>,
+        /// Baseline parameters whose re-tuning may absorb the residual (paths, comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        baseline: Vec<String>,
+        /// Replicate seeds: a comma list or FIRST:LAST.
+        #[arg(long, default_value = "1,2,3")]
+        seeds: String,
+        /// Runs at once (default: the number of cores), one thread each.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The run cache directory.
+        #[arg(long, default_value = "out/cache")]
+        cache: PathBuf,
+        /// Run only shard K of N of the runs into the cache, then stop (merge with `straw merge`).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Probe amplitude of a candidate or parameter: NAME=H; repeatable.
+        #[arg(long = "probe")]
+        probes: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out/diagnose")]
+        out: PathBuf,
+        /// Set a parameter of every run: PATH=VALUE; repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+    },
+    /// Calibrate effects with the real model: bounded Brent (one) or Levenberg-Marquardt (several), seeds fixed; error before and after with seed bands.
+    Calibrate {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The measurement file.
+        #[arg(long)]
+        measurements: PathBuf,
+        /// The effects to calibrate, comma-separated (candidate names or paths).
+        #[arg(long, value_delimiter = ',')]
+        effect: Vec<String>,
+        /// Starting values, comma-separated (default: the document's).
+        #[arg(long, value_delimiter = ',')]
+        start: Option<Vec<f64>>,
+        /// Replicate seeds (fixed for every evaluation).
+        #[arg(long, default_value = "1,2,3")]
+        seeds: String,
+        /// Runs at once.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The run cache directory.
+        #[arg(long, default_value = "out/cache")]
+        cache: PathBuf,
+        /// Probe amplitude of an effect: NAME=H; repeatable.
+        #[arg(long = "probe")]
+        probes: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out/calibrate")]
+        out: PathBuf,
+        /// Set a parameter of every run: PATH=VALUE; repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+    },
+    /// Synthetic measurements with a hidden effect: other seeds and time step, instrument-like noise, in the measurement format.
+    Synth {
+        /// A pile document (default: the shipped scenes/pile.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Hidden values PATH=VALUE, comma-separated (none: the null case).
+        #[arg(long, value_delimiter = ',')]
+        hidden: Vec<String>,
+        /// Truth packing seeds.
+        #[arg(long, default_value = "1001,1002,1003")]
+        seeds: String,
+        /// Seed of the instrument noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Instrument noise on angles [deg].
+        #[arg(long, default_value_t = 1.0)]
+        noise_deg: f64,
+        /// Instrument noise on lengths [m].
+        #[arg(long, default_value_t = 2e-4)]
+        noise_length: f64,
+        /// Time step of the truth runs as a factor of the document's.
+        #[arg(long, default_value_t = 0.9)]
+        dt_factor: f64,
+        /// Particle count of the truth runs as a factor of the document's.
+        #[arg(long)]
+        count_factor: Option<f64>,
+        /// Runs at once.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The run cache directory.
+        #[arg(long, default_value = "out/cache")]
+        cache: PathBuf,
+        /// The measurement file to write.
+        #[arg(long, default_value = "out/synth/measurements.toml")]
+        out: PathBuf,
+    },
+    /// Merge run caches (shards of a diagnosis) into one.
+    Merge {
+        /// The cache to merge into.
+        #[arg(long)]
+        cache: PathBuf,
+        /// Caches to merge from; repeatable.
+        #[arg(long, required = true)]
+        from: Vec<PathBuf>,
+    },
     /// Generate the pseudostem: print counts, bond lengths, memory and time; write VTK
     /// (+ .pvd), particles.csv, bonds.csv, a LAMMPS data file and a model document.
     Build {
@@ -270,6 +385,22 @@ fn main() -> Result<()> {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
             compare_cmd::run_compare(m, &compare_cmd::CompareArgs { measurements, seeds, jobs, cache, no_cache, out })
         }
+        Command::Diagnose { scene, measurements, candidates, baseline, seeds, jobs, cache, shard, probes, out, set } => {
+            let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            let args = diagnose_cmd::LoopArgs { measurements, seeds, jobs, cache, out, probes };
+            diagnose_cmd::run_diagnose(m, &args, &diagnose_cmd::DiagnoseArgs { candidates, baseline, shard })
+        }
+        Command::Calibrate { scene, measurements, effect, start, seeds, jobs, cache, probes, out, set } => {
+            let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            let args = diagnose_cmd::LoopArgs { measurements, seeds, jobs, cache, out, probes };
+            diagnose_cmd::run_calibrate(m, &args, &effect, start)
+        }
+        Command::Synth { scene, hidden, seeds, seed, noise_deg, noise_length, dt_factor, count_factor, jobs, cache, out } => {
+            let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &[])?;
+            let a = diagnose_cmd::SynthArgs { hidden, seeds, noise_deg, noise_length, dt_factor, count_factor, seed, jobs, cache, out };
+            diagnose_cmd::run_synth(m, &a)
+        }
+        Command::Merge { cache, from } => diagnose_cmd::run_merge(&cache, &from),
         Command::Effects => {
             for e in registry().effects().iter() {
                 println!("{:<18} stage {:<10} {}", e.keyword, e.stage.keyword(), e.doc);

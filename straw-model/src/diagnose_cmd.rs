@@ -1,0 +1,242 @@
+//! `straw diagnose`, `straw calibrate`, `straw synth` and `straw merge`
+//! ([`straw_model::diagnose`], [`straw_model::synth`]).
+
+use anyhow::{Context, Result};
+use dem_core::cache::RunCache;
+use dem_core::model::Model;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use straw_model::diagnose::{CalibrateSettings, CandidateLibrary, DiagnoseSettings, calibrate_pile, diagnose_pile};
+use straw_model::synth::{SynthSettings, synth_pile};
+
+use crate::compare_cmd::parse_seeds;
+
+/// Options shared by `straw diagnose` and `straw calibrate`.
+pub struct LoopArgs {
+    /// The measurement file.
+    pub measurements: PathBuf,
+    /// Replicate seeds.
+    pub seeds: String,
+    /// Runs at once.
+    pub jobs: Option<usize>,
+    /// The run cache.
+    pub cache: PathBuf,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Probe amplitudes NAME=H.
+    pub probes: Vec<String>,
+}
+
+/// `straw diagnose`'s own options.
+pub struct DiagnoseArgs {
+    /// Candidates (empty: all shipped).
+    pub candidates: Vec<String>,
+    /// Baseline parameters (paths).
+    pub baseline: Vec<String>,
+    /// `K/N`.
+    pub shard: Option<String>,
+}
+
+fn parse_probes(list: &[String]) -> Result<Vec<(String, f64)>> {
+    list.iter()
+        .map(|s| {
+            let (n, v) = s.split_once('=').with_context(|| format!("--probe {s}: write NAME=AMPLITUDE"))?;
+            let v: f64 = v.trim().parse().with_context(|| format!("--probe {s}: `{v}` is not a number"))?;
+            Ok((n.trim().to_string(), v))
+        })
+        .collect()
+}
+
+fn settings(model: &Model, args: &LoopArgs) -> Result<DiagnoseSettings> {
+    let mut s = DiagnoseSettings::for_model(model);
+    s.seeds = parse_seeds(&args.seeds)?;
+    if let Some(j) = args.jobs {
+        anyhow::ensure!(j >= 1, "--jobs {j}: give at least 1");
+        s.jobs = j;
+    }
+    s.cache_dir = Some(args.cache.clone());
+    s.probes = parse_probes(&args.probes)?;
+    Ok(s)
+}
+
+fn bar(total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} runs  elapsed {elapsed}  eta {eta}").expect("valid template"));
+    bar
+}
+
+fn say(bar: &ProgressBar, line: &str) {
+    if bar.is_hidden() {
+        println!("  {line}");
+    } else {
+        bar.println(format!("  {line}"));
+    }
+}
+
+/// `straw diagnose`.
+pub fn run_diagnose(model: Model, args: &LoopArgs, d: &DiagnoseArgs) -> Result<()> {
+    let measured = dem_analysis::MeasurementSet::read(&args.measurements)?;
+    let mut s = settings(&model, args)?;
+    s.baseline_params = d.baseline.clone();
+    if let Some(sh) = &d.shard {
+        let (k, n) = sh.split_once('/').with_context(|| format!("--shard {sh}: write K/N"))?;
+        s.shard = Some((k.trim().parse().context("--shard K")?, n.trim().parse().context("--shard N")?));
+    }
+    let library = CandidateLibrary::shipped();
+    let candidates = library.select(&d.candidates)?;
+    let total = (s.seeds.len() * (1 + candidates.len() + s.baseline_params.len())) as u64;
+    println!(
+        "diagnose: {} against {}, {} candidate(s) ({}), {} baseline parameter(s), {} seed(s): {} runs{}, cache {}",
+        model.file(),
+        args.measurements.display(),
+        candidates.len(),
+        candidates.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+        s.baseline_params.len(),
+        s.seeds.len(),
+        total,
+        s.shard.map_or(String::new(), |(k, n)| format!(" (shard {k}/{n}: its share only)")),
+        args.cache.display()
+    );
+    let pb = bar(total);
+    let outcome = diagnose_pile(&model, &measured, &candidates, &s, &|line| {
+        say(&pb, line);
+        if line.starts_with('[') {
+            pb.inc(1);
+        }
+    });
+    pb.finish_and_clear();
+    let outcome = outcome?;
+    let files = outcome.write(&args.out)?;
+    print!("{}", outcome.summary());
+    for f in &files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `straw calibrate`.
+pub fn run_calibrate(model: Model, args: &LoopArgs, effects: &[String], start: Option<Vec<f64>>) -> Result<()> {
+    let measured = dem_analysis::MeasurementSet::read(&args.measurements)?;
+    let s = settings(&model, args)?;
+    let library = CandidateLibrary::shipped();
+    anyhow::ensure!(!effects.is_empty(), "--effect: name one effect at least; known: {}", library.names().join(", "));
+    let chosen = library.select(effects)?;
+    let mut cal = CalibrateSettings::from_diagnose(&s);
+    cal.start = start;
+    println!(
+        "calibrate: {} against {}, effect(s) {}, seeds {:?} (fixed), cache {}",
+        model.file(),
+        args.measurements.display(),
+        chosen.iter().map(|c| format!("{} ({})", c.name, c.path)).collect::<Vec<_>>().join(", "),
+        cal.seeds,
+        args.cache.display()
+    );
+    let pb = bar((cal.max_evaluations * cal.seeds.len()) as u64);
+    let outcome = calibrate_pile(&model, &measured, &chosen, &cal, &|line| {
+        say(&pb, line);
+        if line.starts_with('[') {
+            pb.inc(1);
+        }
+    });
+    pb.finish_and_clear();
+    let outcome = outcome?;
+    let files = outcome.write(&args.out)?;
+    print!("{}", outcome.summary());
+    for f in &files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `straw synth`'s options.
+pub struct SynthArgs {
+    /// PATH=VALUE list.
+    pub hidden: Vec<String>,
+    /// Truth seeds.
+    pub seeds: String,
+    /// Angle noise [deg].
+    pub noise_deg: f64,
+    /// Length noise [m].
+    pub noise_length: f64,
+    /// Time-step factor.
+    pub dt_factor: f64,
+    /// Particle-count factor.
+    pub count_factor: Option<f64>,
+    /// Noise seed.
+    pub seed: u64,
+    /// Runs at once.
+    pub jobs: Option<usize>,
+    /// Cache.
+    pub cache: PathBuf,
+    /// The measurement file to write.
+    pub out: PathBuf,
+}
+
+/// `straw synth`.
+pub fn run_synth(model: Model, a: &SynthArgs) -> Result<()> {
+    let mut s = SynthSettings::for_model(&model);
+    s.hidden = a
+        .hidden
+        .iter()
+        .map(|h| {
+            let (p, v) = h.split_once('=').with_context(|| format!("--hidden {h}: write PATH=VALUE"))?;
+            Ok((p.trim().to_string(), v.trim().parse::<f64>().with_context(|| format!("--hidden {h}: `{v}` is not a number"))?))
+        })
+        .collect::<Result<_>>()?;
+    s.seeds = parse_seeds(&a.seeds)?;
+    s.noise_deg = a.noise_deg;
+    s.noise_length = a.noise_length;
+    s.dt_factor = a.dt_factor;
+    s.count_factor = a.count_factor;
+    s.noise_seed = a.seed;
+    if let Some(j) = a.jobs {
+        s.jobs = j.max(1);
+    }
+    s.cache_dir = Some(a.cache.clone());
+    println!(
+        "synth: {} with {} hidden, truth seeds {:?}, dt x {}, noise {} deg / {} m",
+        model.file(),
+        if s.hidden.is_empty() { "nothing".to_string() } else { a.hidden.join(", ") },
+        s.seeds,
+        s.dt_factor,
+        s.noise_deg,
+        s.noise_length
+    );
+    let (set, info) = synth_pile(&model, &s, &|l| println!("  {l}"))?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    set.write(&a.out)?;
+    println!(
+        "wrote {} ({} observable(s); truth model {}, seeds {:?}, dt {:e} s; {} run now)",
+        a.out.display(),
+        set.experiments[0].observables.len(),
+        info.truth_hash,
+        info.seeds_ok,
+        info.dt,
+        info.runs_done
+    );
+    Ok(())
+}
+
+/// `straw merge`.
+pub fn run_merge(cache: &PathBuf, from: &[PathBuf]) -> Result<()> {
+    let c = RunCache::open(cache)?;
+    for f in from {
+        let r = c.merge_from(f)?;
+        println!(
+            "merged {} into {}: {} copied, {} already present{}{}",
+            f.display(),
+            cache.display(),
+            r.copied,
+            r.present,
+            if r.differing.is_empty() {
+                String::new()
+            } else {
+                format!(", {} differing (kept ours): {}", r.differing.len(), r.differing.join(", "))
+            },
+            if r.unreadable.is_empty() { String::new() } else { format!(", {} unreadable", r.unreadable.len()) }
+        );
+    }
+    Ok(())
+}
