@@ -1,5 +1,14 @@
 //! The banana pseudostem model (Zhang, Jiang and Wang): scenes, experiments and the `straw` command line.
 //!
+//! * [`stem`]: the pseudostem as data (`stems/banana.toml`), its generator, its
+//!   exports, and the `[stem]` section that puts it into a model document.
+//! * [`crush`]: the crush test (`scenes/crush.toml`, `straw crush`): load curve, bond
+//!   breaks per group, quasi-static proof.
+//! * [`pile`]: the cylinder-lifting test and the surface-energy sweep (`scenes/pile.toml`,
+//!   `straw pile`, `straw sweep`, `straw angle`).
+//! * [`compare`]: a pile scene against measurements through the run cache.
+//! * [`registry`]: every effect and section, as the command reads documents.
+//!
 //! ## Model against measurements: `straw compare`
 //!
 //! ```text
@@ -31,6 +40,20 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod compare;
+pub mod crush;
+
+/// Every effect and section of the workspace, as the `straw` command reads documents:
+/// dem-core's and dem-jkr's effects, dem-geometry's walls, dem-bonds' bonds and the
+/// stem (`[stem]`). One registry, so that the library and the command give a
+/// document the same hash (run-cache key).
+pub fn registry() -> dem_core::model::ModelRegistry {
+    let mut r = dem_core::model::ModelRegistry::with_core();
+    dem_jkr::register(r.effects_mut());
+    dem_geometry::register(&mut r);
+    dem_bonds::register(&mut r);
+    stem::register(&mut r);
+    r
+}
 pub mod diagnose;
 pub mod pile;
 pub mod stem;

@@ -1,6 +1,8 @@
 //! `straw`: the command line of the workspace.
 //!
-//! `straw demo` runs the default case (a pour of 2,000 spheres, VTK frames + report);
+//! `straw demo` is the quick start (a section of the stem built, crushed and reported,
+//! and a small pile built and measured); `straw crush` runs the study's crush test and
+//! `straw pile` / `straw sweep` its cylinder-lifting test and surface-energy sweep;
 //! `straw run MODEL.toml` runs any model document through its stages (`--set`,
 //! `--seed`, `--from STATE`, `--resume`); `straw params MODEL.toml` lists its tunable
 //! parameters; `straw effects` lists the registered contact effects; `straw build`
@@ -8,6 +10,7 @@
 //! writes it for ParaView, as CSV and as a LAMMPS data file.
 
 mod compare_cmd;
+mod crush_cmd;
 mod diagnose_cmd;
 mod pile_cmd;
 
@@ -26,10 +29,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the default demo: 2,000 spheres poured onto a floor of 400 frozen ones; writes VTK frames, a .pvd index and a report.
+    /// The quick start: build a short section of the pseudostem (section-20), crush it (load curve, bond breaks per group, report), and build and measure a small pile; VTK for ParaView and a report for each.
     Demo {
-        /// Output directory.
-        #[arg(long, default_value = "out/pour")]
+        /// Output directory (stem/, crush/, pile/ under it).
+        #[arg(long, default_value = "out/demo")]
         out: PathBuf,
         /// Worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
@@ -161,6 +164,36 @@ enum Command {
         /// Set a parameter of every run: PATH=VALUE; repeatable.
         #[arg(long = "set")]
         set: Vec<String>,
+    },
+    /// The study's crush test: a stem section between two Q235 platens, the top one coming down; load curve, bond breaks per group, quasi-static proof.
+    Crush {
+        /// A crush document (default: the shipped scenes/crush.toml).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/crush")]
+        out: PathBuf,
+        /// The stem's preset (`section-20`, `section-40`, `full`): the path stem.preset.
+        #[arg(long)]
+        preset: Option<String>,
+        /// Set a parameter: PATH=VALUE (see `straw params scenes/crush.toml`); repeatable.
+        #[arg(long = "set")]
+        set: Vec<String>,
+        /// The global seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// VTK frames over the run (0: the document's output.every).
+        #[arg(long, default_value_t = 30)]
+        frames: u64,
+        /// Also crush at half the platen speed and compare the curves (the quasi-static check).
+        #[arg(long)]
+        check_rate: bool,
+        /// Resume from the checkpoint in the output directory.
+        #[arg(long)]
+        resume: bool,
+        /// Worker threads (0 = all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Which missing effect explains the residual: every candidate probed with the same seeds, ranked by the part of the residual it explains beyond re-tuning, with intervals and warnings; report.md, diagnose.json.
     Diagnose {
@@ -296,20 +329,12 @@ enum Command {
 
 /// Every effect and section of the workspace.
 fn registry() -> ModelRegistry {
-    let mut r = ModelRegistry::with_core();
-    dem_jkr::register(r.effects_mut());
-    dem_geometry::register(&mut r);
-    dem_bonds::register(&mut r);
-    r
+    straw_model::registry()
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
-        Command::Demo { out, threads } => {
-            let mut model = Model::from_toml(include_str!("../scenes/pour.toml"), ".", &registry()).context("the built-in demo scene")?;
-            model.set("run.threads", threads as f64)?;
-            run_model(model, &out, false, None)
-        }
+        Command::Demo { out, threads } => demo(&out, threads),
         Command::Run { model, out, resume, from, set, seed, threads } => {
             let mut m = Model::from_file(&model, &registry())?;
             m.apply_settings(&set)?;
@@ -354,6 +379,19 @@ fn main() -> Result<()> {
             }
             println!("model hash: {}", m.hash());
             Ok(())
+        }
+        Command::Crush { scene, out, preset, set, seed, frames, check_rate, resume, threads } => {
+            let mut m = straw_model::crush::model(&registry(), scene.as_deref(), &set)?;
+            if let Some(p) = preset {
+                m.set_value("stem.preset", toml::Value::String(p))?;
+            }
+            if let Some(s) = seed {
+                m.set_seed(s)?;
+            }
+            if let Some(t) = threads {
+                m.set("run.threads", t as f64)?;
+            }
+            crush_cmd::run(m, &out, &crush_cmd::CrushOptions { frames, check_rate, resume })
         }
         Command::Build { preset, stem, out, threads } => build_stem(&preset, stem.as_deref(), &out, threads),
         Command::Pile { scene, out, surface_energy, set, seed, resume, threads } => {
@@ -479,6 +517,32 @@ fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) ->
     println!("{text}");
     println!("VTK frames and index: {}", summary.pvd.map(|p| p.display().to_string()).unwrap_or_else(|| "none".into()));
     println!("report: {}", report.display());
+    Ok(())
+}
+
+/// `straw demo`: the stem, its crush and a small pile, each with its report.
+fn demo(out: &Path, threads: usize) -> Result<()> {
+    let started = std::time::Instant::now();
+    println!("== 1/3 the stem: section-20 of the banana pseudostem ==");
+    build_stem("section-20", None, &out.join("stem"), threads)?;
+    println!("\n== 2/3 the crush test on it ==");
+    let mut crush = straw_model::crush::default_model(&registry())?;
+    crush.set("run.threads", threads as f64)?;
+    crush_cmd::run(crush, &out.join("crush"), &crush_cmd::CrushOptions { frames: 30, check_rate: false, resume: false })?;
+    println!("\n== 3/3 a small pile (1,000 particles, cylinder lifting) ==");
+    let small = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("pile-small.toml");
+    let mut pile = pile_cmd::pile_model(&registry(), Some(&small), &[])?;
+    pile.set("run.threads", threads as f64)?;
+    pile_cmd::run_pile(pile, &out.join("pile"), false)?;
+    println!(
+        "\ndone in {:.0} s. Reports: {}/crush/report.md and {}/pile/report.md. Open {}/crush/frame.pvd, {}/pile/frame.pvd and {}/stem/stem.pvd in ParaView.",
+        started.elapsed().as_secs_f64(),
+        out.display(),
+        out.display(),
+        out.display(),
+        out.display(),
+        out.display()
+    );
     Ok(())
 }
 
