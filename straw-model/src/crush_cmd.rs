@@ -27,8 +27,8 @@ fn planned_steps(model: &Model) -> Result<(u64, f64)> {
 /// Runs one crush into `out` with a progress bar; returns the run and its analysis.
 fn crush_once(mut model: Model, out: &Path, opts: &CrushOptions, label: &str) -> Result<(crush::CrushRun, crush::CrushAnalysis)> {
     let (total, dt) = planned_steps(&model)?;
-    if opts.frames > 0 {
-        model.set("output.every", (total / opts.frames).max(1) as f64)?;
+    if let Some(every) = total.checked_div(opts.frames) {
+        model.set("output.every", every.max(1) as f64)?;
     }
     if model.scene().output.checkpoint_every == 0 {
         model.set("output.checkpoint_every", (total / 10).max(1000) as f64)?;

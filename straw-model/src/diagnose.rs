@@ -51,8 +51,14 @@ pub struct Candidate {
     pub doc: String,
     /// Switches the effect on (at no strength) in a document where the path is absent,
     /// e.g. adds a cohesion table; `None`: the path must exist.
-    pub enable: Option<fn(&mut Model) -> Result<(), ConfigError>>,
+    pub enable: Option<EnableFn>,
 }
+
+/// How a candidate is switched on in a document that lacks its path.
+pub type EnableFn = fn(&mut Model) -> Result<(), ConfigError>;
+
+/// A calibration's values, why it stopped, and the values' 95 % intervals.
+type Fitted = (Vec<f64>, String, Vec<(f64, f64)>);
 
 impl Candidate {
     /// A candidate whose path every document of its kind has.
@@ -1108,13 +1114,7 @@ fn design_effect(e: &Evaluation, a: &[f64]) -> f64 {
 /// Jacobians (common random numbers); stops when the predicted gain is below the seed
 /// noise of chi^2. Returns the values, why it stopped and 95 % intervals from
 /// `(J^T J)^-1`.
-fn levenberg_marquardt(
-    ev: &mut Evaluator,
-    start: Vec<f64>,
-    bounds: &[(f64, f64)],
-    hs: &[f64],
-    max_evals: usize,
-) -> anyhow::Result<(Vec<f64>, String, Vec<(f64, f64)>)> {
+fn levenberg_marquardt(ev: &mut Evaluator, start: Vec<f64>, bounds: &[(f64, f64)], hs: &[f64], max_evals: usize) -> anyhow::Result<Fitted> {
     let p = start.len();
     let mut x = start;
     let mut cur = ev.eval(&x)?;
@@ -1210,11 +1210,12 @@ fn solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
             return None;
         }
         m.swap(c, p);
-        for i in 0..n {
+        let pivot = m[c].clone();
+        for (i, row) in m.iter_mut().enumerate() {
             if i != c {
-                let f = m[i][c] / m[c][c];
-                for k in c..=n {
-                    m[i][k] -= f * m[c][k];
+                let f = row[c] / pivot[c];
+                for (v, q) in row.iter_mut().zip(&pivot).skip(c) {
+                    *v -= f * q;
                 }
             }
         }

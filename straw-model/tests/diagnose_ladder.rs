@@ -8,7 +8,7 @@
 //! the error after calibration is within 1.5 times the noise floor (whitened RMS <= 1.5).
 //! The runs of one test share a cache in a temporary directory.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use dem_core::model::Model;
 use straw_model::diagnose::{CalibrateSettings, CandidateLibrary, DiagnoseSettings, calibrate_pile, diagnose_pile};
@@ -25,8 +25,8 @@ fn cache(name: &str) -> PathBuf {
     dir
 }
 
-fn settings(model: &Model, cache: &PathBuf) -> DiagnoseSettings {
-    DiagnoseSettings { seeds: vec![1, 2, 3, 4], jobs: 2, cache_dir: Some(cache.clone()), ..DiagnoseSettings::for_model(model) }
+fn settings(model: &Model, cache: &Path) -> DiagnoseSettings {
+    DiagnoseSettings { seeds: vec![1, 2, 3, 4], jobs: 2, cache_dir: Some(cache.to_path_buf()), ..DiagnoseSettings::for_model(model) }
 }
 
 fn quiet(_: &str) {}
