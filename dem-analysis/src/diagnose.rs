@@ -968,17 +968,19 @@ fn joint_fit(q: &[Vec<f64>], cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
     let a: Vec<Vec<f64>> = cols.iter().map(|c| project_out(q, c)).collect();
     let b = project_out(q, r);
     let m = a.len();
-    let mut n = vec![vec![0.0; m + 1]; m];
-    for i in 0..m {
-        for k in 0..m {
-            n[i][k] = dot(&a[i], &a[k]);
-        }
-        n[i][m] = dot(&a[i], &b);
-    }
-    // Gauss-Jordan with partial pivoting.
+    let n: Vec<Vec<f64>> = (0..m).map(|i| (0..m).map(|k| dot(&a[i], &a[k])).collect()).collect();
+    let rhs: Vec<f64> = (0..m).map(|i| dot(&a[i], &b)).collect();
+    solve_dense(&n, &rhs, 1e-12)
+}
+
+/// Solves a small dense system `a x = b` by Gauss-Jordan elimination with partial
+/// pivoting; `None` when a pivot falls below `rel_tol` x (1 + the diagonal entry).
+pub fn solve_dense(a: &[Vec<f64>], b: &[f64], rel_tol: f64) -> Option<Vec<f64>> {
+    let m = b.len();
+    let mut n: Vec<Vec<f64>> = a.iter().zip(b).map(|(r, v)| r.iter().copied().chain([*v]).collect()).collect();
     for c in 0..m {
         let p = (c..m).max_by(|&x, &y| n[x][c].abs().total_cmp(&n[y][c].abs()))?;
-        if n[p][c].abs() < 1e-12 * (1.0 + n[c][c].abs()) {
+        if n[p][c].abs() < rel_tol * (1.0 + n[c][c].abs()) {
             return None;
         }
         n.swap(c, p);

@@ -47,6 +47,7 @@
 pub mod bench_scenes;
 pub mod builder;
 pub mod cache;
+pub mod jobs;
 pub mod checkpoint_format;
 pub mod contact;
 pub mod domain;

@@ -26,6 +26,7 @@
 //! print!("{}", outcome.summary());
 //! ```
 
+use dem_core::jobs::parallel;
 use std::path::{Path, PathBuf};
 
 use dem_analysis::pile_observables::{self, PileObservableConfig, PileObservables};
@@ -257,27 +258,6 @@ pub fn compare_pile(
         report,
         seconds: started.elapsed().as_secs_f64(),
     })
-}
-
-/// `f(0..n)` on `jobs` threads, results in order.
-fn parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<T>>> = std::sync::Mutex::new((0..n).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, n.max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= n {
-                        break;
-                    }
-                    let r = f(k);
-                    results.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r);
-                }
-            });
-        }
-    });
-    results.into_inner().unwrap_or_else(|e| e.into_inner()).into_iter().map(|r| r.expect("every task ran")).collect()
 }
 
 /// Five significant digits; scientific below 1e-3 and from 1e5.

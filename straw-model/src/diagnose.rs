@@ -22,6 +22,7 @@
 //!   Levenberg-Marquardt for several, with the real model on seeds fixed in advance; it
 //!   stops when the predicted gain is below the seed noise of chi^2.
 
+use dem_core::jobs::parallel;
 use std::path::{Path, PathBuf};
 
 use dem_analysis::diagnose::{DiagnoseOptions, Diagnosis, DiagnosisInput, ObservableSpec, Probe};
@@ -400,27 +401,6 @@ pub fn run_plan(
         o
     });
     Ok(out)
-}
-
-/// `f(0..n)` on `jobs` threads, results in order.
-fn parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<T>>> = std::sync::Mutex::new((0..n).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, n.max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= n {
-                        break;
-                    }
-                    let r = f(k);
-                    results.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r);
-                }
-            });
-        }
-    });
-    results.into_inner().unwrap_or_else(|e| e.into_inner()).into_iter().map(|r| r.expect("every task ran")).collect()
 }
 
 /// The measured points and the computed observables, in a fixed order: every measured
@@ -1200,27 +1180,10 @@ fn lm_intervals(jtj: &[Vec<f64>], x: &[f64], bounds: &[(f64, f64)], design: &[f6
         .collect()
 }
 
-/// Solves a small dense system (Gauss-Jordan, partial pivoting).
+/// Solves a small dense system (dem-analysis' Gauss-Jordan; a pivot is refused only
+/// when it is zero to the last bits).
 fn solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
-    let n = b.len();
-    let mut m: Vec<Vec<f64>> = a.iter().zip(b).map(|(r, v)| r.iter().copied().chain([*v]).collect()).collect();
-    for c in 0..n {
-        let p = (c..n).max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs()))?;
-        if m[p][c].abs() < 1e-300 {
-            return None;
-        }
-        m.swap(c, p);
-        let pivot = m[c].clone();
-        for (i, row) in m.iter_mut().enumerate() {
-            if i != c {
-                let f = row[c] / pivot[c];
-                for (v, q) in row.iter_mut().zip(&pivot).skip(c) {
-                    *v -= f * q;
-                }
-            }
-        }
-    }
-    Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
+    dem_analysis::diagnose::solve_dense(a, b, 1e-300)
 }
 
 impl CalibrateOutcome {

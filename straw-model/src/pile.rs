@@ -10,6 +10,7 @@
 //! seed and branching every surface energy from that settled fill.
 
 use dem_analysis::stacking::{AngleConfig, BothResult, SilhouetteConfig, StackingConfig};
+use dem_core::jobs::parallel;
 use dem_core::model::{Experiment, ExperimentSummary, Model, ModelRegistry};
 use dem_core::{ConfigError, RunError, Simulation, Snapshot};
 use serde::Serialize;
@@ -237,27 +238,6 @@ pub fn sweep(
         point
     });
     Ok(points)
-}
-
-/// `f(0..n)` on `jobs` threads, results in order.
-fn parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<T>>> = std::sync::Mutex::new((0..n).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, n.max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if k >= n {
-                        break;
-                    }
-                    let r = f(k);
-                    results.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r);
-                }
-            });
-        }
-    });
-    results.into_inner().unwrap_or_else(|e| e.into_inner()).into_iter().map(|r| r.expect("every task ran")).collect()
 }
 
 /// The sweep as the study's Table 3: per surface energy the slice angles (first
