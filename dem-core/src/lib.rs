@@ -47,7 +47,6 @@
 pub mod bench_scenes;
 pub mod builder;
 pub mod cache;
-pub mod jobs;
 pub mod checkpoint_format;
 pub mod contact;
 pub mod domain;
@@ -55,6 +54,7 @@ pub mod energy;
 pub mod error;
 pub mod impact;
 mod integrate;
+pub mod jobs;
 pub mod material;
 pub mod math;
 pub mod model;
