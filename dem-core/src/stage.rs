@@ -79,6 +79,20 @@ pub struct StageSpec {
     pub output_every: Option<u64>,
 }
 
+/// Whether `name` (if given) is one of `stages`: an error naming `field` and the
+/// known stages if not.
+fn known_stage(field: &str, name: Option<&str>, stages: &[StageSpec]) -> Result<(), ConfigError> {
+    match name {
+        Some(s) if !stages.iter().any(|st| st.name == s) => Err(ConfigError::Unknown {
+            field: field.into(),
+            what: "stage".into(),
+            name: s.into(),
+            known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        }),
+        _ => Ok(()),
+    }
+}
+
 fn default_check_every() -> u64 {
     100
 }
@@ -176,16 +190,7 @@ impl RemoveSpec {
         if self.every == 0 {
             return Err(ConfigError::invalid(format!("{field}.every"), 0, "must be at least 1 step"));
         }
-        if let Some(s) = &self.from_stage
-            && !stages.iter().any(|st| &st.name == s)
-        {
-            return Err(ConfigError::Unknown {
-                field: format!("{field}.from_stage"),
-                what: "stage".into(),
-                name: s.clone(),
-                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
-            });
-        }
+        known_stage(&format!("{field}.from_stage"), self.from_stage.as_deref(), stages)?;
         Ok(())
     }
 }
@@ -219,16 +224,7 @@ impl RecordSpec {
         if self.name.is_empty() || self.name.contains(['/', '\\']) {
             return Err(ConfigError::invalid(format!("{field}.name"), &self.name, "give a plain file name stem, e.g. \"load\""));
         }
-        if let Some(s) = &self.stage
-            && !stages.iter().any(|st| &st.name == s)
-        {
-            return Err(ConfigError::Unknown {
-                field: format!("{field}.stage"),
-                what: "stage".into(),
-                name: s.clone(),
-                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
-            });
-        }
+        known_stage(&format!("{field}.stage"), self.stage.as_deref(), stages)?;
         Ok(())
     }
 }
@@ -309,16 +305,7 @@ impl FactorySpec {
         if !self.velocity.iter().all(|v| v.is_finite()) {
             return Err(ConfigError::invalid(format!("{field}.velocity"), format!("{:?}", self.velocity), "must be finite [m/s]"));
         }
-        if let Some(s) = &self.stage
-            && !stages.iter().any(|st| &st.name == s)
-        {
-            return Err(ConfigError::Unknown {
-                field: format!("{field}.stage"),
-                what: "stage".into(),
-                name: s.clone(),
-                known: stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
-            });
-        }
+        known_stage(&format!("{field}.stage"), self.stage.as_deref(), stages)?;
         Ok(())
     }
 }
