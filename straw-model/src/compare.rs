@@ -26,6 +26,7 @@
 //! print!("{}", outcome.summary());
 //! ```
 
+use dem_analysis::diagnose::num;
 use dem_core::jobs::parallel;
 use std::path::{Path, PathBuf};
 
@@ -258,18 +259,6 @@ pub fn compare_pile(
         report,
         seconds: started.elapsed().as_secs_f64(),
     })
-}
-
-/// Five significant digits; scientific below 1e-3 and from 1e5.
-fn num(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        format!("{v}")
-    } else if v.abs() >= 1e5 || v.abs() < 1e-3 {
-        format!("{v:.4e}")
-    } else {
-        let decimals = (4 - v.abs().log10().floor() as i64).max(0) as usize;
-        format!("{v:.decimals$}")
-    }
 }
 
 impl CompareOutcome {
