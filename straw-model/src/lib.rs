@@ -39,6 +39,11 @@
 // Units are written in brackets, `[m]`, `[N]`, as in the physics literature, not as links.
 #![allow(rustdoc::broken_intra_doc_links)]
 
+// The README's program runs as a doc test, so the crate's front page stays true.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctest;
+
 pub mod compare;
 pub mod crush;
 
