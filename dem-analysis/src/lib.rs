@@ -14,6 +14,10 @@
 //! - [`pile_observables`]: a pile's named observables (`angle.slice.<k>`, `angle.mean`,
 //!   `angle.scatter`, `pile.height`, `pile.footprint_radius`, `pile.profile.r<mm>`) and
 //!   the simulated side of a comparison from replicate runs.
+//! - [`crush_observables`]: a crush test's named observables from its load curve and
+//!   its groups' first breaks (`load.curve.d<mm>`, `load.peak`, `load.stiffness`,
+//!   `load.drop.largest`, `break.first.<G>`, ...), the crush counterpart of
+//!   [`pile_observables`].
 //! - [`replicates`]: per named scalar over replicate seeds the mean, the seed spread and
 //!   the standard error that the comparison adds to the measurement's uncertainty.
 //! - [`curve`]: load-displacement curves from wall force records: resampling, peak load,
@@ -80,6 +84,7 @@ struct ReadmeDoctest;
 
 pub mod breaks;
 pub mod compare;
+pub mod crush_observables;
 pub mod curve;
 pub mod diagnose;
 pub mod error;

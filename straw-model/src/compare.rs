@@ -1,17 +1,24 @@
-//! `straw compare` for pile scenes: the model against measurements, with seed noise.
+//! `straw compare` for pile and crush documents: the model against measurements, with
+//! seed noise.
 //!
-//! [`compare_pile`] runs a pile document (the cylinder-lifting test, `scenes/pile.toml`
-//! or any document of the same kind) once per replicate seed, `jobs` runs at a time on
-//! one thread each, measures each pile's named observables
-//! ([`dem_analysis::pile_observables`]: the slice angles, their mean and scatter, the
-//! height, the footprint radius and the radial height profile), and compares their mean
-//! over the seeds with the measurements through [`dem_analysis::compare()`]: per
+//! [`compare_model`] (and its older name [`compare_pile`]) runs a document once per
+//! replicate seed, `jobs` runs at a time on one thread each, measures each run's named
+//! observables and compares their mean
+//! over the seeds with the measurements through [`dem_analysis::compare()`]. A pile (the
+//! cylinder-lifting test, `scenes/pile.toml`) is measured by
+//! [`dem_analysis::pile_observables`] (the slice angles, their mean and scatter, the
+//! height, the footprint radius and the radial height profile), a crush (a document
+//! with a `[[record]]` named `crush`, `scenes/crush.toml`) by
+//! [`dem_analysis::crush_observables`] (the load at fixed displacements, peak, initial
+//! stiffness, drops, first break per bond group); [`crate::observed`] says how the
+//! experiment is chosen. Per
 //! observable the error, the relative error, chi^2 per degree of freedom against the
 //! measurement's uncertainty plus the seed noise of the mean (`sigma^2 = sigma_m^2 +
 //! s^2 / R`), and the failure map.
 //!
 //! Every run's observables go into a [`RunCache`] under the key
-//! `<model hash>-pile-observables-<config>`: the model hash
+//! `<model hash>-pile-observables-v1-<config>` (`crush-observables-v1` for a crush): the
+//! model hash
 //! ([`Model::hash`]) covers the document after defaults with its seed, the files it
 //! references, the registered effects and the code version; the suffix hashes the
 //! measurement settings. A repeated comparison re-runs nothing; an interrupted one loses
@@ -30,8 +37,11 @@ use dem_analysis::diagnose::num;
 use dem_core::jobs::parallel;
 use std::path::{Path, PathBuf};
 
+use dem_analysis::crush_observables::CrushObservableConfig;
 use dem_analysis::pile_observables::{self, PileObservableConfig, PileObservables};
 use dem_analysis::replicates::{ReplicateStat, replicate_stats};
+
+use crate::observed::{ExperimentKind, Measure, Observed};
 use dem_analysis::{ComparisonReport, MeasurementSet};
 use dem_core::cache::RunCache;
 use dem_core::model::{Experiment, Model, ModelRegistry, fnv1a};
@@ -64,23 +74,37 @@ pub struct CompareSettings {
     pub experiment: String,
     /// How the piles are measured.
     pub observables: PileObservableConfig,
+    /// How the crushes are measured (used when the document is a crush).
+    pub crush: CrushObservableConfig,
     /// Thresholds of the comparison.
     pub options: dem_analysis::CompareOptions,
 }
 
 impl CompareSettings {
-    /// Seeds 1, 2, 3, all cores, no cache, and the pile measured about the document's
-    /// tube axis from its plate ([`crate::pile::stacking_config`]).
+    /// Seeds 1, 2, 3, all cores, no cache, the pile measured about the document's
+    /// tube axis from its plate ([`crate::pile::stacking_config`]), a crush at every
+    /// tenth of its platen travel ([`crate::observed::crush_config`]), the experiment
+    /// named as measurement files name the document's kind.
     pub fn for_model(model: &Model) -> Self {
-        let observables = PileObservableConfig { stacking: crate::pile::stacking_config(model).slices, ..Default::default() };
+        let kind = ExperimentKind::of(model);
+        let observables = match kind {
+            ExperimentKind::Pile => PileObservableConfig { stacking: crate::pile::stacking_config(model).slices, ..Default::default() },
+            ExperimentKind::Crush => PileObservableConfig::default(),
+        };
         CompareSettings {
             seeds: vec![1, 2, 3],
             jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
             cache_dir: None,
-            experiment: EXPERIMENT.into(),
+            experiment: kind.measurement_name().into(),
             observables,
+            crush: crate::observed::crush_config(model),
             options: dem_analysis::CompareOptions::default(),
         }
+    }
+
+    /// How a run of `model` is measured (the pile's or the crush's settings).
+    pub fn measure(&self, model: &Model) -> Measure<'_> {
+        Measure::choose(model, &self.observables, &self.crush)
     }
 }
 
@@ -107,7 +131,7 @@ pub struct SeedRun {
     /// True when the result came from the cache (nothing was run).
     pub cached: bool,
     /// The run, when it succeeded.
-    pub run: Option<PileRun>,
+    pub run: Option<Observed>,
     /// Why it failed, if it did.
     pub error: Option<String>,
 }
@@ -117,6 +141,8 @@ pub struct SeedRun {
 pub struct CompareOutcome {
     /// The document compared (its name).
     pub scene: String,
+    /// The experiment run (pile or crush).
+    pub kind: ExperimentKind,
     /// The base model's hash (before the seeds are set).
     pub model_hash: String,
     /// The experiment name used.
@@ -177,17 +203,31 @@ pub fn replicate_model(base: &Model, seed: u64, runs_dir: Option<&Path>) -> Resu
     Ok(m)
 }
 
-/// Runs (or reads from the cache) every seed and compares the mean observables with
-/// `measured`; see the [module docs](self). `note` receives one line per finished run.
-/// Errors when no seed gives a pile, or the comparison itself fails (an observable of
-/// another shape than measured); a failed seed is recorded and the others go on.
+/// [`compare_model`] under its first name (it compares crush documents too).
 pub fn compare_pile(
     base: &Model,
     measured: &MeasurementSet,
     settings: &CompareSettings,
     note: &(dyn Fn(&str) + Sync),
 ) -> anyhow::Result<CompareOutcome> {
+    compare_model(base, measured, settings, note)
+}
+
+/// Runs (or reads from the cache) every seed and compares the mean observables with
+/// `measured`; see the [module docs](self). `note` receives one line per finished run.
+/// Errors when no seed gives a result, the measurements are of the other experiment,
+/// or the comparison itself fails (an observable of another shape than measured); a
+/// failed seed is recorded and the others go on.
+pub fn compare_model(
+    base: &Model,
+    measured: &MeasurementSet,
+    settings: &CompareSettings,
+    note: &(dyn Fn(&str) + Sync),
+) -> anyhow::Result<CompareOutcome> {
     anyhow::ensure!(!settings.seeds.is_empty(), "no seed given: give at least one replicate seed");
+    let measure = settings.measure(base);
+    let kind = measure.kind();
+    kind.check_measured(measured, base.file())?;
     let started = std::time::Instant::now();
     let cache = settings.cache_dir.as_ref().map(RunCache::open).transpose()?;
     let runs_dir = settings.cache_dir.as_ref().map(|d| d.join("runs"));
@@ -197,16 +237,16 @@ pub fn compare_pile(
     let finished = std::sync::atomic::AtomicUsize::new(0);
     let runs: Vec<SeedRun> = parallel(models.len(), settings.jobs, |k| {
         let (m, seed) = (&models[k], settings.seeds[k]);
-        let key = run_key(m, &settings.observables);
+        let key = measure.key(m);
         let mut run = SeedRun { seed, key: key.clone(), cached: false, run: None, error: None };
-        if let Some(hit) = cache.as_ref().and_then(|c| c.get::<PileRun>(&key)) {
+        if let Some(hit) = cache.as_ref().and_then(|c| measure.cached(c, &key)) {
             run.cached = true;
             run.run = Some(hit);
         } else {
-            match run_pile_observables(m, &settings.observables) {
+            match measure.run(m) {
                 Ok(r) => {
                     if let Some(c) = &cache
-                        && let Err(e) = c.put(&key, &r)
+                        && let Err(e) = crate::observed::put(c, &key, &r)
                     {
                         note(&format!("seed {seed}: could not store the run in the cache: {e}"));
                     }
@@ -219,34 +259,33 @@ pub fn compare_pile(
         note(&format!(
             "[{done}/{total}] seed {seed}: {}",
             match (&run.run, &run.error) {
-                (Some(r), _) => format!(
-                    "angle.mean {:.2} deg{}",
-                    r.observables.get("angle.mean").unwrap_or(f64::NAN),
-                    if run.cached { " (cache)".to_string() } else { format!(" ({:.1} s)", r.seconds) }
-                ),
+                (Some(r), _) => {
+                    let (name, v, unit) = r.headline();
+                    format!("{name} {v:.2} {unit}{}", if run.cached { " (cache)".to_string() } else { format!(" ({:.1} s)", r.seconds()) })
+                }
                 (None, Some(e)) => format!("failed: {e}"),
                 _ => "no result".into(),
             }
         ));
         run
     });
-    let ok: Vec<&PileRun> = runs.iter().filter_map(|r| r.run.as_ref()).collect();
+    let ok: Vec<&Observed> = runs.iter().filter_map(|r| r.run.as_ref()).collect();
     if ok.is_empty() {
         let why: Vec<String> = runs.iter().map(|r| format!("seed {}: {}", r.seed, r.error.as_deref().unwrap_or("?"))).collect();
-        anyhow::bail!("no seed gave a pile to compare: {}", why.join("; "));
+        anyhow::bail!("no seed gave a {} to compare: {}", kind.word(), why.join("; "));
     }
-    let values: Vec<_> = ok.iter().map(|r| r.observables.values.clone()).collect();
+    let values: Vec<_> = ok.iter().map(|r| r.values().to_vec()).collect();
     let stats = replicate_stats(&values);
-    let piles: Vec<PileObservables> = ok.iter().map(|r| r.observables.clone()).collect();
     let experiment = match measured.experiments.as_slice() {
         [only] => only.name.clone(),
         _ => settings.experiment.clone(),
     };
-    let mut simulated = MeasurementSet::single(&experiment, pile_observables::replicate_observables(&piles, &stats));
+    let mut simulated = MeasurementSet::single(&experiment, crate::observed::replicate_observables(&ok, &stats));
     simulated.experiments[0].source = Some(format!("{} with seeds {:?} (model hash {})", base.file(), settings.seeds, base.hash()));
     let report = dem_analysis::compare(measured, &simulated, &settings.options)?;
     Ok(CompareOutcome {
         scene: base.file().to_string(),
+        kind,
         model_hash: base.hash(),
         experiment,
         runs_done: runs.iter().filter(|r| !r.cached).count(),
@@ -341,7 +380,14 @@ impl CompareOutcome {
     /// vector or curve observable measured. Returns the files.
     pub fn write(&self, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir)?;
-        let title = format!("Pile: model against measurements ({})", self.scene);
+        let title = format!(
+            "{}: model against measurements ({})",
+            match self.kind {
+                ExperimentKind::Pile => "Pile",
+                ExperimentKind::Crush => "Crush",
+            },
+            self.scene
+        );
         let files = self.report.write(dir, "comparison", &title)?;
         // The plots in report order: two per vector or curve comparison.
         let mut links = dem_analysis::report::PlotLinks::default();
@@ -350,8 +396,12 @@ impl CompareOutcome {
             links.per_comparison.push(if c.shape == "scalar" { None } else { plots.next().zip(plots.next()) });
         }
         let mut md = format!("# {title}\n\n```\n{}```\n\n## Runs\n\n", self.summary());
+        let (head, unit, last) = match self.kind {
+            ExperimentKind::Pile => ("angle.mean", "deg", "removed"),
+            ExperimentKind::Crush => ("load.peak", "N", "bonds broken"),
+        };
         md.push_str(&format!(
-            "Model hash `{}` (before the seeds are set); experiment `{}`.\n\n| seed | run-cache key | from the cache | seconds | angle.mean [deg] | removed | error |\n|---|---|---|---:|---:|---:|---|\n",
+            "Model hash `{}` (before the seeds are set); experiment `{}`.\n\n| seed | run-cache key | from the cache | seconds | {head} [{unit}] | {last} | error |\n|---|---|---|---:|---:|---:|---|\n",
             self.model_hash, self.experiment
         ));
         for r in &self.runs {
@@ -360,9 +410,12 @@ impl CompareOutcome {
                 r.seed,
                 r.key,
                 if r.cached { "yes" } else { "" },
-                r.run.as_ref().map_or("-".into(), |p| format!("{:.1}", p.seconds)),
-                r.run.as_ref().and_then(|p| p.observables.get("angle.mean")).map_or("-".into(), |a| format!("{a:.3}")),
-                r.run.as_ref().map_or("-".into(), |p| p.removed.to_string()),
+                r.run.as_ref().map_or("-".into(), |p| format!("{:.1}", p.seconds())),
+                r.run.as_ref().and_then(|p| p.get(head)).map_or("-".into(), |a| format!("{a:.3}")),
+                r.run.as_ref().map_or("-".into(), |p| match p {
+                    Observed::Pile(p) => p.removed.to_string(),
+                    Observed::Crush(c) => c.broken.to_string(),
+                }),
                 r.error.as_deref().unwrap_or("")
             ));
         }

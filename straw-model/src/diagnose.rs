@@ -1,30 +1,37 @@
-//! `straw diagnose` and `straw calibrate` for pile scenes: which missing effect explains
-//! the residual, and its value with the real model.
+//! `straw diagnose` and `straw calibrate` for pile and crush documents: which missing
+//! effect explains the residual, and its value with the real model. The experiment is
+//! the document's ([`crate::observed`]): a pile measured at its end, or a crush from its
+//! `crush` record.
 //!
 //! - **Candidates** ([`Candidate`], [`CandidateLibrary`]): one entry each, a name, a
 //!   parameter path, units, bounds, a probe amplitude and how to switch the effect on in
 //!   a document where it is off. [`CandidateLibrary::shipped`] holds JKR surface energy
-//!   (`jkr`), rolling resistance (`rolling`), particle-particle friction (`friction`),
-//!   particle-wall friction (`wall-friction`) and restitution (`restitution`). A new
-//!   candidate is one function returning a [`Candidate`] (one file) and one
-//!   [`CandidateLibrary::add`] line.
+//!   (`jkr`), SJKR cohesion (`sjkr`), rolling resistance (`rolling`), particle-particle
+//!   friction (`friction`), particle-wall friction (`wall-friction`), restitution
+//!   (`restitution`), the radial gradient of bond strength (`radial`: the study's wetter,
+//!   weaker centre) and bond damping (`bond-damping`). A candidate that does not apply
+//!   to a document (cohesion between loose grains in a bonded stem, bonds in a pile) is
+//!   left out of the plan with the reason ([`Plan::skipped`]). A new candidate is one
+//!   function returning a [`Candidate`] (one file) and one [`CandidateLibrary::add`]
+//!   line.
 //! - **Runs** ([`plan`], [`run_plan`]): the baseline at every seed, every candidate and
 //!   every baseline parameter at its probe amplitude with the same seeds (common random
 //!   numbers), each run through the [`RunCache`] under its model hash, so a repeated
 //!   diagnosis re-runs nothing and an interrupted one loses only the runs in flight; a
 //!   shard (`k/n`) runs only every n-th run of the plan, and [`RunCache::merge_from`]
 //!   collects the shards.
-//! - **Diagnosis** ([`diagnose_pile`]): the runs flattened onto the measured points (each
+//! - **Diagnosis** ([`diagnose_model`], also called [`diagnose_pile`]): the runs flattened onto the measured points (each
 //!   run compared with the measurements by [`dem_analysis::compare()`], so vectors and
 //!   curves are matched as `straw compare` matches them) and handed to
 //!   [`dem_analysis::diagnose`].
-//! - **Calibration** ([`calibrate_pile`]): bounded Brent for one effect, bounded
+//! - **Calibration** ([`calibrate_model`], also called [`calibrate_pile`]): bounded Brent for one effect, bounded
 //!   Levenberg-Marquardt for several, with the real model on seeds fixed in advance; it
 //!   stops when the predicted gain is below the seed noise of chi^2.
 
 use dem_core::jobs::parallel;
 use std::path::{Path, PathBuf};
 
+use dem_analysis::crush_observables::CrushObservableConfig;
 use dem_analysis::diagnose::{DiagnoseOptions, Diagnosis, DiagnosisInput, ObservableSpec, Probe};
 use dem_analysis::pile_observables::PileObservableConfig;
 use dem_analysis::{CompareOptions, MeasurementSet};
@@ -33,7 +40,8 @@ use dem_core::cache::RunCache;
 use dem_core::model::Model;
 use serde::Serialize;
 
-use crate::compare::{PileRun, replicate_model, run_key, run_pile_observables};
+use crate::compare::replicate_model;
+use crate::observed::{ExperimentKind, Measure, Observed};
 
 /// One candidate effect.
 #[derive(Clone, Debug)]
@@ -69,17 +77,26 @@ impl Candidate {
 
     /// `model` with the effect available (switched on at no strength when absent), the
     /// value now and the bounds (the candidate's within the model's).
+    ///
+    /// A path the document leaves at its default (`bonds.damping_ratio` of a `[bonds]`
+    /// that does not name it) is there: its value is the declared parameter's
+    /// ([`Model::params`]).
     pub fn prepare(&self, model: &Model) -> anyhow::Result<(Model, f64, (f64, f64))> {
         let mut m = model.clone();
-        if m.get(&self.path).is_err() {
+        let declared = |m: &Model| m.params().into_iter().find(|p| p.path == self.path);
+        if m.get(&self.path).is_err() && declared(&m).is_none() {
             match self.enable {
                 Some(enable) => enable(&mut m).map_err(|e| anyhow::anyhow!("candidate {}: cannot switch it on: {e}", self.name))?,
                 None => anyhow::bail!("candidate {}: the document has no `{}`", self.name, self.path),
             }
         }
-        let value = m.get(&self.path).map_err(|e| anyhow::anyhow!("candidate {}: {e}", self.name))?;
+        let param = declared(&m);
+        let value = match m.get(&self.path) {
+            Ok(v) => v,
+            Err(e) => param.as_ref().map(|p| p.value).ok_or_else(|| anyhow::anyhow!("candidate {}: {e}", self.name))?,
+        };
         let mut bounds = self.bounds;
-        if let Some(p) = m.params().into_iter().find(|p| p.path == self.path) {
+        if let Some(p) = param {
             bounds = (bounds.0.max(p.info.min), bounds.1.min(p.info.max));
         }
         Ok((m, value, bounds))
@@ -93,8 +110,27 @@ pub struct CandidateLibrary {
     pub candidates: Vec<Candidate>,
 }
 
+/// Refuses a cohesion candidate on a bonded document: cohesion between loose grains
+/// (moisture bridges) does not act in a bonded stem, whose contacts the bonds carry.
+fn refuse_bonded(m: &Model, what: &str) -> Result<(), ConfigError> {
+    if has_bonds(m) {
+        return Err(ConfigError::invalid(
+            "contact.default.cohesion",
+            "(a document with [bonds])",
+            format!("{what} is cohesion between loose grains; in a bonded body the bonds carry it (see the bonds.* candidates)"),
+        ));
+    }
+    Ok(())
+}
+
+/// Whether `m` has a `[bonds]` section (its parameters are declared, defaults included).
+fn has_bonds(m: &Model) -> bool {
+    m.params().iter().any(|p| p.path == "bonds.strength_scale")
+}
+
 /// JKR cohesion (`contact.default.cohesion`, dem-jkr), added at 0 where absent.
 fn enable_jkr(m: &mut Model) -> Result<(), ConfigError> {
+    refuse_bonded(m, "JKR surface energy")?;
     let mut t = toml::Table::new();
     t.insert("model".into(), toml::Value::String("jkr".into()));
     t.insert("surface_energy".into(), toml::Value::Float(0.0));
@@ -114,6 +150,103 @@ pub fn jkr_surface_energy() -> Candidate {
             "JKR surface energy (dem-jkr): moisture cohesion between grains (0.005 J/m^2 is a Bond number near 0.3 for 1 mm straw grains)",
         )
     }
+}
+
+/// SJKR cohesion (`contact.default.cohesion`, dem-jkr's `sjkr`), added at 0 where the
+/// document has no cohesion stage or holds JKR at no strength (which it replaces: one
+/// cohesion law per contact); refused where JKR acts (surface energy above 0) and in a
+/// bonded document.
+fn enable_sjkr(m: &mut Model) -> Result<(), ConfigError> {
+    refuse_bonded(m, "SJKR cohesion")?;
+    if let Ok(g) = m.get(crate::pile::SURFACE_ENERGY)
+        && g != 0.0
+    {
+        return Err(ConfigError::invalid(
+            crate::pile::SURFACE_ENERGY,
+            g,
+            "the cohesion stage holds JKR at a surface energy above 0; one cohesion law acts per contact: set it to 0 or leave sjkr out",
+        ));
+    }
+    let mut t = toml::Table::new();
+    t.insert("model".into(), toml::Value::String("sjkr".into()));
+    t.insert("cohesion_energy_density".into(), toml::Value::Float(0.0));
+    m.set_value("contact.default.cohesion", toml::Value::Table(t))
+}
+
+/// The SJKR cohesion energy density's path.
+pub const SJKR_ENERGY_DENSITY: &str = "contact.default.cohesion.cohesion_energy_density";
+
+/// SJKR cohesion energy density, particle-particle and particle-wall
+/// (`[contact.default]`; LIGGGHTS `cohesion sjkr`: F = -k A over the overlap lens).
+pub fn sjkr_cohesion() -> Candidate {
+    Candidate {
+        enable: Some(enable_sjkr),
+        ..Candidate::new(
+            "sjkr",
+            SJKR_ENERGY_DENSITY,
+            "J/m^3",
+            (0.0, 1e6),
+            2e4,
+            "SJKR cohesion (dem-jkr, LIGGGHTS sjkr): F = -k A over the overlap lens; moisture cohesion that acts only in contact (2e4 J/m^3 on 1 mm straw grains pulls about 0.3 of a grain's weight at the overlap its weight gives, 0.06 % of the radius: Hertz with the study's G and Poisson)",
+        )
+    }
+}
+
+/// The radial strength factor's path (dem-bonds' `[bonds.radial_scale]`).
+pub const RADIAL_STRENGTH: &str = "bonds.radial_scale.strength_at_centre";
+
+/// Adds `[bonds.radial_scale]` at factor 1 (no gradient) about the stem generator's
+/// axis (the x axis through the origin, the shipped stem's radius) to a bonded document
+/// that lacks it; a `[stem]` document has it already (generated from the stem file).
+fn enable_radial(m: &mut Model) -> Result<(), ConfigError> {
+    if !has_bonds(m) {
+        return Err(ConfigError::invalid(
+            "bonds",
+            "(absent)",
+            "the radial gradient of bond strength acts on bonds: the document has no [bonds] section",
+        ));
+    }
+    let spec = crate::stem::StemSpec::from_file(&crate::stem::StemSpec::banana_path())
+        .map_err(|e| ConfigError::invalid("bonds.radial_scale", "?", format!("the shipped stem's radius: {e}")))?;
+    let mut t = toml::Table::new();
+    t.insert("origin".into(), toml::Value::try_from([0.0, 0.0, 0.0]).expect("numbers"));
+    t.insert("axis".into(), toml::Value::try_from([1.0, 0.0, 0.0]).expect("numbers"));
+    t.insert("radius".into(), toml::Value::Float(spec.geometry.stem_radius));
+    t.insert("strength_at_centre".into(), toml::Value::Float(1.0));
+    t.insert("stiffness_at_centre".into(), toml::Value::Float(1.0));
+    m.set_value("bonds.radial_scale", toml::Value::Table(t))
+}
+
+/// The radial gradient of bond strength: the factor on sigma_c and tau_c of a bond on
+/// the stem's axis, 1 at its surface, linear between (dem-bonds' `radial_scale`; the
+/// study's "the closer ... to the radial center, the water content gradually increases,
+/// and the bonding force gradually decreases"). Bounded to [0.1, 1]: weaker toward the
+/// centre, as the study says; probed downwards from 1.
+pub fn radial_bond_strength() -> Candidate {
+    Candidate {
+        enable: Some(enable_radial),
+        ..Candidate::new(
+            "radial",
+            RADIAL_STRENGTH,
+            "1",
+            (0.1, 1.0),
+            0.2,
+            "radial gradient of bond strength: the factor on the critical stresses of a bond on the stem's axis (1 at the surface; the study's moisture toward the centre)",
+        )
+    }
+}
+
+/// Bond damping (dem-bonds' `bonds.damping_ratio`: dashpots on the bonds' relative
+/// motion); a document without `[bonds]` has no such path and skips it.
+pub fn bond_damping() -> Candidate {
+    Candidate::new(
+        "bond-damping",
+        "bonds.damping_ratio",
+        "1",
+        (0.0, 1.0),
+        0.1,
+        "bond damping ratio (dem-bonds): viscous loss in the bonds' relative motion, smoothing the load drops",
+    )
 }
 
 /// Rolling resistance between grains.
@@ -151,14 +284,19 @@ pub fn restitution() -> Candidate {
 }
 
 impl CandidateLibrary {
-    /// The shipped pile candidates.
+    /// The shipped candidates: for piles `jkr`, `sjkr`, `rolling`, `friction`,
+    /// `wall-friction`, `restitution`; for bonded bodies (the crush) `radial` and
+    /// `bond-damping`. Each document skips those that do not apply to it.
     pub fn shipped() -> Self {
         let mut l = CandidateLibrary::default();
         l.add(jkr_surface_energy());
+        l.add(sjkr_cohesion());
         l.add(rolling_resistance());
         l.add(friction());
         l.add(wall_friction());
         l.add(restitution());
+        l.add(radial_bond_strength());
+        l.add(bond_damping());
         l
     }
 
@@ -203,17 +341,21 @@ pub struct DiagnoseSettings {
     pub shard: Option<(usize, usize)>,
     /// Baseline parameters whose re-tuning may absorb the residual (paths).
     pub baseline_params: Vec<String>,
-    /// Probe amplitudes overriding the candidates' or parameters' (name or path, h).
+    /// Probe amplitudes overriding the candidates' or parameters' (name or path, h); a
+    /// negative h probes downwards (a parameter whose increase does nothing, such as
+    /// the strength of bonds none of which breaks).
     pub probes: Vec<(String, f64)>,
     /// How the piles are measured.
     pub observables: PileObservableConfig,
+    /// How the crushes are measured (used when the document is a crush).
+    pub crush: CrushObservableConfig,
     /// Thresholds of the diagnosis.
     pub options: DiagnoseOptions,
 }
 
 impl DiagnoseSettings {
-    /// Seeds 1, 2, 3, all cores, no cache, no baseline parameter, the pile measured as
-    /// `straw compare` measures it.
+    /// Seeds 1, 2, 3, all cores, no cache, no baseline parameter, the pile or crush
+    /// measured as `straw compare` measures it.
     pub fn for_model(model: &Model) -> Self {
         let c = crate::compare::CompareSettings::for_model(model);
         DiagnoseSettings {
@@ -224,8 +366,14 @@ impl DiagnoseSettings {
             baseline_params: Vec::new(),
             probes: Vec::new(),
             observables: c.observables,
+            crush: c.crush,
             options: DiagnoseOptions::default(),
         }
+    }
+
+    /// How a run of `model` is measured (the pile's or the crush's settings).
+    pub fn measure(&self, model: &Model) -> Measure<'_> {
+        Measure::choose(model, &self.observables, &self.crush)
     }
 
     fn probe_of(&self, name: &str, path: &str, default: f64) -> f64 {
@@ -289,7 +437,7 @@ pub fn plan(base: &Model, candidates: &[Candidate], settings: &DiagnoseSettings)
     let push = |runs: &mut Vec<PlannedRun>, what: &str, m: &Model| -> anyhow::Result<()> {
         for &s in &settings.seeds {
             let model = replicate_model(m, s, runs_dir.as_deref())?;
-            let key = run_key(&model, &settings.observables);
+            let key = settings.measure(&model).key(&model);
             runs.push(PlannedRun { what: what.into(), seed: s, model, key });
         }
         Ok(())
@@ -319,9 +467,15 @@ pub fn plan(base: &Model, candidates: &[Candidate], settings: &DiagnoseSettings)
                 continue;
             }
         };
-        let h = settings.probe_of(&c.name, &c.path, c.probe);
-        anyhow::ensure!(h > 0.0 && h.is_finite(), "probe amplitude of {}: {h} is not > 0", c.name);
-        let probed = if value + h <= bounds.1 { value + h } else { value - h };
+        let given = settings.probe_of(&c.name, &c.path, c.probe);
+        anyhow::ensure!(
+            given != 0.0 && given.is_finite(),
+            "probe amplitude of {}: {given} is not a number other than 0 (a negative one probes downwards)",
+            c.name
+        );
+        let h = given.abs();
+        // Upwards unless that leaves the bounds, or the amplitude given is negative.
+        let probed = if given > 0.0 && value + h <= bounds.1 { value + h } else { value - h };
         if probed < bounds.0 {
             skipped.push(format!("candidate {}: no room to probe by {h} within [{}, {}]", c.name, bounds.0, bounds.1));
             continue;
@@ -349,7 +503,7 @@ pub fn plan(base: &Model, candidates: &[Candidate], settings: &DiagnoseSettings)
 #[derive(Clone, Debug, Serialize)]
 pub struct RunOutcome {
     /// The run, when it succeeded (or came from the cache).
-    pub run: Option<PileRun>,
+    pub run: Option<Observed>,
     /// From the cache.
     pub cached: bool,
     /// Not run (another shard's, or failed): why.
@@ -357,14 +511,15 @@ pub struct RunOutcome {
 }
 
 /// Runs (or reads) the runs of `runs` whose index `select` accepts, `jobs` at a time,
-/// through the cache; the others are looked up in the cache only. `note` gets a line per
-/// finished run.
+/// through the cache, each measured as `measure` says (the pile's or the crush's
+/// settings: [`DiagnoseSettings::measure`]); the others are looked up in the cache
+/// only. `note` gets a line per finished run.
 pub fn run_plan(
     runs: &[PlannedRun],
     jobs: usize,
     cache_dir: Option<&Path>,
     select: &(dyn Fn(usize) -> bool + Sync),
-    config: &PileObservableConfig,
+    measure: Measure<'_>,
     note: &(dyn Fn(&str) + Sync),
 ) -> anyhow::Result<Vec<RunOutcome>> {
     let cache = cache_dir.map(RunCache::open).transpose()?;
@@ -373,7 +528,7 @@ pub fn run_plan(
     let out = parallel(runs.len(), jobs, |k| {
         let r = &runs[k];
         let mut o = RunOutcome { run: None, cached: false, error: None };
-        if let Some(hit) = cache.as_ref().and_then(|c| c.get::<PileRun>(&r.key)) {
+        if let Some(hit) = cache.as_ref().and_then(|c| measure.cached(c, &r.key)) {
             o.run = Some(hit);
             o.cached = true;
             return o;
@@ -382,15 +537,15 @@ pub fn run_plan(
             o.error = Some("not run here (another shard's)".into());
             return o;
         }
-        match run_pile_observables(&r.model, config) {
+        match measure.run(&r.model) {
             Ok(p) => {
                 if let Some(c) = &cache
-                    && let Err(e) = c.put(&r.key, &p)
+                    && let Err(e) = crate::observed::put(c, &r.key, &p)
                 {
                     note(&format!("{} seed {}: could not store the run: {e}", r.what, r.seed));
                 }
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                note(&format!("[{n} run now of {total}] {} seed {}: {:.1} s", r.what, r.seed, p.seconds));
+                note(&format!("[{n} run now of {total}] {} seed {}: {:.1} s", r.what, r.seed, p.seconds()));
                 o.run = Some(p);
             }
             Err(e) => {
@@ -417,23 +572,29 @@ pub struct Layout {
     pub scalars: Vec<String>,
 }
 
-fn single_run_set(experiment: &str, run: &PileRun) -> MeasurementSet {
-    let obs = &run.observables;
-    let mut v = obs.observables();
-    v.extend(obs.grouped(|name| obs.get(name).map(|x| (x, 0.0))));
+fn single_run_set(experiment: &str, run: &Observed) -> MeasurementSet {
+    let mut v = run.observables();
+    v.extend(run.grouped(|name| run.get(name).map(|x| (x, 0.0))));
     MeasurementSet::single(experiment, v)
 }
 
-fn experiment_name(measured: &MeasurementSet) -> String {
+fn kind_of(run: &Observed) -> ExperimentKind {
+    match run {
+        Observed::Pile(_) => ExperimentKind::Pile,
+        Observed::Crush(_) => ExperimentKind::Crush,
+    }
+}
+
+fn experiment_name(measured: &MeasurementSet, run: &Observed) -> String {
     match measured.experiments.as_slice() {
         [only] => only.name.clone(),
-        _ => crate::compare::EXPERIMENT.into(),
+        _ => kind_of(run).measurement_name().into(),
     }
 }
 
 /// The layout of `measured` against a run's observables.
-pub fn layout(measured: &MeasurementSet, run: &PileRun) -> anyhow::Result<Layout> {
-    let exp = experiment_name(measured);
+pub fn layout(measured: &MeasurementSet, run: &Observed) -> anyhow::Result<Layout> {
+    let exp = experiment_name(measured, run);
     let report = dem_analysis::compare(measured, &single_run_set(&exp, run), &CompareOptions::default())?;
     let mut specs = Vec::new();
     let mut points = Vec::new();
@@ -448,18 +609,13 @@ pub fn layout(measured: &MeasurementSet, run: &PileRun) -> anyhow::Result<Layout
     }
     anyhow::ensure!(
         !specs.is_empty(),
-        "none of the measured observables is computed by the pile runs (names: {})",
-        run.observables.values.iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(", ")
+        "none of the measured observables is computed by the {} runs (names: {})",
+        kind_of(run).word(),
+        run.values().iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(", ")
     );
-    let covered = |name: &str| {
-        groups.iter().any(|g| {
-            g == name
-                || (g == "angle.slices" && name.starts_with("angle.slice."))
-                || (g == "pile.profile" && name.starts_with("pile.profile."))
-        })
-    };
+    let covered = |name: &str| groups.iter().any(|g| Observed::covers(g, name));
     let mut scalars = Vec::new();
-    for v in &run.observables.values {
+    for v in run.values() {
         if !covered(&v.name) {
             specs.push(ObservableSpec::computed(&v.name, &v.unit));
             scalars.push(v.name.clone());
@@ -469,8 +625,8 @@ pub fn layout(measured: &MeasurementSet, run: &PileRun) -> anyhow::Result<Layout
 }
 
 /// A run as the layout's vector (NaN where it lacks a point).
-pub fn flatten(layout: &Layout, measured: &MeasurementSet, run: &PileRun) -> Vec<f64> {
-    let exp = experiment_name(measured);
+pub fn flatten(layout: &Layout, measured: &MeasurementSet, run: &Observed) -> Vec<f64> {
+    let exp = experiment_name(measured, run);
     let mut out = vec![f64::NAN; layout.points.len()];
     if let Ok(report) = dem_analysis::compare(measured, &single_run_set(&exp, run), &CompareOptions::default()) {
         for c in &report.comparisons {
@@ -481,7 +637,7 @@ pub fn flatten(layout: &Layout, measured: &MeasurementSet, run: &PileRun) -> Vec
             }
         }
     }
-    out.extend(layout.scalars.iter().map(|n| run.observables.get(n).unwrap_or(f64::NAN)));
+    out.extend(layout.scalars.iter().map(|n| run.get(n).unwrap_or(f64::NAN)));
     out
 }
 
@@ -514,8 +670,7 @@ pub struct DiagnoseOutcome {
     pub seconds: f64,
 }
 
-/// Runs (or reads) every run of the plan, then diagnoses; see the [module docs](self).
-/// With a shard set, runs only its share and returns without a diagnosis.
+/// [`diagnose_model`] under its first name (it diagnoses crush documents too).
 pub fn diagnose_pile(
     base: &Model,
     measured: &MeasurementSet,
@@ -523,7 +678,21 @@ pub fn diagnose_pile(
     settings: &DiagnoseSettings,
     note: &(dyn Fn(&str) + Sync),
 ) -> anyhow::Result<DiagnoseOutcome> {
+    diagnose_model(base, measured, candidates, settings, note)
+}
+
+/// Runs (or reads) every run of the plan, then diagnoses; see the [module docs](self).
+/// With a shard set, runs only its share and returns without a diagnosis.
+pub fn diagnose_model(
+    base: &Model,
+    measured: &MeasurementSet,
+    candidates: &[Candidate],
+    settings: &DiagnoseSettings,
+    note: &(dyn Fn(&str) + Sync),
+) -> anyhow::Result<DiagnoseOutcome> {
     let started = std::time::Instant::now();
+    let measure = settings.measure(base);
+    measure.kind().check_measured(measured, base.file())?;
     let plan = plan(base, candidates, settings)?;
     for s in &plan.skipped {
         note(&format!("skipped: {s}"));
@@ -533,7 +702,7 @@ pub fn diagnose_pile(
         anyhow::ensure!(n >= 1 && k >= 1 && k <= n, "--shard {k}/{n}: give K/N with 1 <= K <= N");
     }
     let select = |i: usize| shard.is_none_or(|(k, n)| i % n == k - 1);
-    let outcomes = run_plan(&plan.runs, settings.jobs, settings.cache_dir.as_deref(), &select, &settings.observables, note)?;
+    let outcomes = run_plan(&plan.runs, settings.jobs, settings.cache_dir.as_deref(), &select, measure, note)?;
     let runs_done = outcomes.iter().filter(|o| !o.cached && o.run.is_some()).count();
     let cache_hits = outcomes.iter().filter(|o| o.cached).count();
     let runs_missing: Vec<String> = plan
@@ -562,8 +731,8 @@ pub fn diagnose_pile(
         return Ok(outcome);
     }
     let r = settings.seeds.len();
-    let base_ok: Vec<&PileRun> = outcomes[..r].iter().filter_map(|o| o.run.as_ref()).collect();
-    anyhow::ensure!(!base_ok.is_empty(), "no baseline seed gave a pile: {}", outcome.runs_missing.join("; "));
+    let base_ok: Vec<&Observed> = outcomes[..r].iter().filter_map(|o| o.run.as_ref()).collect();
+    anyhow::ensure!(!base_ok.is_empty(), "no baseline seed gave a {}: {}", measure.kind().word(), outcome.runs_missing.join("; "));
     // The first successful baseline seed names the layout.
     let layout = layout(measured, base_ok[0])?;
     let row = |o: &RunOutcome| match &o.run {
@@ -679,6 +848,8 @@ pub struct CalibrateSettings {
     pub cache_dir: Option<PathBuf>,
     /// How the piles are measured.
     pub observables: PileObservableConfig,
+    /// How the crushes are measured (used when the document is a crush).
+    pub crush: CrushObservableConfig,
     /// Most model evaluations (each one run per seed). Default 10.
     pub max_evaluations: usize,
     /// Starting values (one per effect; default: each effect's value in the document,
@@ -699,6 +870,7 @@ impl CalibrateSettings {
             jobs: d.jobs,
             cache_dir: d.cache_dir.clone(),
             observables: d.observables.clone(),
+            crush: d.crush.clone(),
             max_evaluations: 10,
             start: None,
             probes: d.probes.clone(),
@@ -797,6 +969,10 @@ struct Evaluator<'a> {
 }
 
 impl Evaluator<'_> {
+    fn measure(&self) -> Measure<'_> {
+        Measure::choose(&self.base, &self.settings.observables, &self.settings.crush)
+    }
+
     fn eval(&mut self, values: &[f64]) -> anyhow::Result<Evaluation> {
         if let Some(e) = self.evaluations.iter().find(|e| e.values == values) {
             return Ok(e.clone());
@@ -812,15 +988,14 @@ impl Evaluator<'_> {
             .iter()
             .map(|&s| {
                 let model = replicate_model(&m, s, runs_dir.as_deref())?;
-                let key = run_key(&model, &self.settings.observables);
+                let key = self.measure().key(&model);
                 Ok(PlannedRun { what: format!("{values:?}"), seed: s, model, key })
             })
             .collect::<anyhow::Result<_>>()?;
-        let out =
-            run_plan(&runs, self.settings.jobs, self.settings.cache_dir.as_deref(), &|_| true, &self.settings.observables, self.note)?;
+        let out = run_plan(&runs, self.settings.jobs, self.settings.cache_dir.as_deref(), &|_| true, self.measure(), self.note)?;
         self.runs_done += out.iter().filter(|o| !o.cached && o.run.is_some()).count();
         self.cache_hits += out.iter().filter(|o| o.cached).count();
-        let ok: Vec<&PileRun> = out.iter().filter_map(|o| o.run.as_ref()).collect();
+        let ok: Vec<&Observed> = out.iter().filter_map(|o| o.run.as_ref()).collect();
         if ok.is_empty() {
             // No pile to measure (a column stuck in the tube, grains lost): the worst
             // value, so the search turns back.
@@ -888,8 +1063,7 @@ fn fmt_values(paths: &[String], values: &[f64]) -> String {
     paths.iter().zip(values).map(|(p, v)| format!("{p} = {}", dem_analysis::diagnose::num(*v))).collect::<Vec<_>>().join(", ")
 }
 
-/// Calibrates the effects `effects` of `base` against `measured` with the real model;
-/// see the [module docs](self).
+/// [`calibrate_model`] under its first name (it calibrates crush documents too).
 pub fn calibrate_pile(
     base: &Model,
     measured: &MeasurementSet,
@@ -897,7 +1071,20 @@ pub fn calibrate_pile(
     settings: &CalibrateSettings,
     note: &(dyn Fn(&str) + Sync),
 ) -> anyhow::Result<CalibrateOutcome> {
+    calibrate_model(base, measured, effects, settings, note)
+}
+
+/// Calibrates the effects `effects` of `base` against `measured` with the real model;
+/// see the [module docs](self).
+pub fn calibrate_model(
+    base: &Model,
+    measured: &MeasurementSet,
+    effects: &[Candidate],
+    settings: &CalibrateSettings,
+    note: &(dyn Fn(&str) + Sync),
+) -> anyhow::Result<CalibrateOutcome> {
     anyhow::ensure!(!effects.is_empty(), "no effect to calibrate: give --effect NAME[,NAME]");
+    Measure::choose(base, &settings.observables, &settings.crush).kind().check_measured(measured, base.file())?;
     anyhow::ensure!(!settings.seeds.is_empty(), "no seed given");
     let started = std::time::Instant::now();
     let mut model = base.clone();
@@ -905,7 +1092,7 @@ pub fn calibrate_pile(
     for c in effects {
         let (m, value, bounds) = c.prepare(&model)?;
         model = m;
-        let h = settings.probes.iter().find(|(n, _)| n == &c.name || n == &c.path).map_or(c.probe, |p| p.1);
+        let h = settings.probes.iter().find(|(n, _)| n == &c.name || n == &c.path).map_or(c.probe, |p| p.1.abs());
         info.push((c.clone(), value, bounds, h));
     }
     let paths: Vec<String> = effects.iter().map(|c| c.path.clone()).collect();

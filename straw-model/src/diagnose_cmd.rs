@@ -84,7 +84,8 @@ pub fn run_diagnose(model: Model, args: &LoopArgs, d: &DiagnoseArgs) -> Result<(
     }
     let library = CandidateLibrary::shipped();
     let candidates = library.select(&d.candidates)?;
-    let total = (s.seeds.len() * (1 + candidates.len() + s.baseline_params.len())) as u64;
+    // The plan's runs (candidates that do not apply to the document are left out).
+    let total = straw_model::diagnose::plan(&model, &candidates, &s)?.runs.len() as u64;
     println!(
         "diagnose: {} against {}, {} candidate(s) ({}), {} baseline parameter(s), {} seed(s): {} runs{}, cache {}",
         model.file(),
@@ -162,6 +163,9 @@ pub struct SynthArgs {
     pub dt_factor: f64,
     /// Particle-count factor.
     pub count_factor: Option<f64>,
+    /// Crush: load-cell noise [N], offset [N] and displacement noise [m] (default: the
+    /// settings' own).
+    pub crush_noise: (Option<f64>, Option<f64>, Option<f64>),
     /// Noise seed.
     pub seed: u64,
     /// Runs at once.
@@ -188,19 +192,26 @@ pub fn run_synth(model: Model, a: &SynthArgs) -> Result<()> {
     s.noise_length = a.noise_length;
     s.dt_factor = a.dt_factor;
     s.count_factor = a.count_factor;
+    s.noise_load = a.crush_noise.0.unwrap_or(s.noise_load);
+    s.load_offset = a.crush_noise.1.unwrap_or(s.load_offset);
+    s.noise_displacement = a.crush_noise.2.unwrap_or(s.noise_displacement);
     s.noise_seed = a.seed;
     if let Some(j) = a.jobs {
         s.jobs = j.max(1);
     }
     s.cache_dir = Some(a.cache.clone());
+    let noise = match straw_model::observed::ExperimentKind::of(&model) {
+        straw_model::observed::ExperimentKind::Pile => format!("noise {} deg / {} m", s.noise_deg, s.noise_length),
+        straw_model::observed::ExperimentKind::Crush => {
+            format!("load cell noise {} N, offset {} N, displacement noise {} m", s.noise_load, s.load_offset, s.noise_displacement)
+        }
+    };
     println!(
-        "synth: {} with {} hidden, truth seeds {:?}, dt x {}, noise {} deg / {} m",
+        "synth: {} with {} hidden, truth seeds {:?}, dt x {}, {noise}",
         model.file(),
         if s.hidden.is_empty() { "nothing".to_string() } else { a.hidden.join(", ") },
         s.seeds,
         s.dt_factor,
-        s.noise_deg,
-        s.noise_length
     );
     let (set, info) = synth_pile(&model, &s, &|l| println!("  {l}"))?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -60,6 +60,7 @@ pub fn registry() -> dem_core::model::ModelRegistry {
     r
 }
 pub mod diagnose;
+pub mod observed;
 pub mod pile;
 pub mod stem;
 pub mod synth;

@@ -140,7 +140,7 @@ enum Command {
     },
     /// A pile scene against measurements: replicate seeds in parallel (cached), error, relative error, chi2/dof against measurement and seed noise, failure map; report.md, JSON, SVGs.
     Compare {
-        /// A pile document (default: the shipped scenes/pile.toml).
+        /// A pile or crush document (default: the shipped scenes/pile.toml).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// The measurement file (TOML, CSV or JSON; e.g. straw-model/data/measurements/pile-study.toml).
@@ -197,13 +197,13 @@ enum Command {
     },
     /// Which missing effect explains the residual: every candidate probed with the same seeds, ranked by the part of the residual it explains beyond re-tuning, with intervals and warnings; report.md, diagnose.json.
     Diagnose {
-        /// A pile document (default: the shipped scenes/pile.toml).
+        /// A pile or crush document (default: the shipped scenes/pile.toml).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// The measurement file (TOML, CSV or JSON).
         #[arg(long)]
         measurements: PathBuf,
-        /// Candidates, comma-separated (default: all shipped: jkr, rolling, friction, wall-friction, restitution).
+        /// Candidates, comma-separated (default: all shipped: jkr, sjkr, rolling, friction, wall-friction, restitution, radial, bond-damping; those that do not apply to the document are skipped).
         #[arg(long, value_delimiter = ',')]
         candidates: Vec<String>,
         /// Baseline parameters whose re-tuning may absorb the residual (paths, comma-separated).
@@ -233,7 +233,7 @@ enum Command {
     },
     /// Calibrate effects with the real model: bounded Brent (one) or Levenberg-Marquardt (several), seeds fixed; error before and after with seed bands.
     Calibrate {
-        /// A pile document (default: the shipped scenes/pile.toml).
+        /// A pile or crush document (default: the shipped scenes/pile.toml).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// The measurement file.
@@ -266,7 +266,7 @@ enum Command {
     },
     /// Synthetic measurements with a hidden effect: other seeds and time step, instrument-like noise, in the measurement format.
     Synth {
-        /// A pile document (default: the shipped scenes/pile.toml).
+        /// A pile or crush document (default: the shipped scenes/pile.toml).
         #[arg(long)]
         scene: Option<PathBuf>,
         /// Hidden values PATH=VALUE, comma-separated (none: the null case).
@@ -290,6 +290,15 @@ enum Command {
         /// Particle count of the truth runs as a factor of the document's.
         #[arg(long)]
         count_factor: Option<f64>,
+        /// Crush: load-cell noise per reading [N] (default 0.05).
+        #[arg(long)]
+        noise_load: Option<f64>,
+        /// Crush: load-cell offset added to every load [N] (default 0.05).
+        #[arg(long)]
+        load_offset: Option<f64>,
+        /// Crush: displacement noise [m] (default 5e-6).
+        #[arg(long)]
+        noise_displacement: Option<f64>,
         /// Runs at once.
         #[arg(long)]
         jobs: Option<usize>,
@@ -433,9 +442,37 @@ fn main() -> Result<()> {
             let args = diagnose_cmd::LoopArgs { measurements, seeds, jobs, cache, out, probes };
             diagnose_cmd::run_calibrate(m, &args, &effect, start)
         }
-        Command::Synth { scene, hidden, seeds, seed, noise_deg, noise_length, dt_factor, count_factor, jobs, cache, out } => {
+        Command::Synth {
+            scene,
+            hidden,
+            seeds,
+            seed,
+            noise_deg,
+            noise_length,
+            dt_factor,
+            count_factor,
+            noise_load,
+            load_offset,
+            noise_displacement,
+            jobs,
+            cache,
+            out,
+        } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &[])?;
-            let a = diagnose_cmd::SynthArgs { hidden, seeds, noise_deg, noise_length, dt_factor, count_factor, seed, jobs, cache, out };
+            let crush_noise = (noise_load, load_offset, noise_displacement);
+            let a = diagnose_cmd::SynthArgs {
+                hidden,
+                seeds,
+                noise_deg,
+                noise_length,
+                dt_factor,
+                count_factor,
+                crush_noise,
+                seed,
+                jobs,
+                cache,
+                out,
+            };
             diagnose_cmd::run_synth(m, &a)
         }
         Command::Merge { cache, from } => diagnose_cmd::run_merge(&cache, &from),
