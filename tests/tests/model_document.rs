@@ -430,3 +430,39 @@ fn a_staged_pile_is_bit_identical_on_one_and_two_threads() {
     assert_eq!(stages_one, stages_two);
     assert_eq!(one, two);
 }
+
+/// One run per output directory (`dem_core::output::lock`): a second fresh run into a
+/// directory with an earlier run's results is refused naming `--force` and `--resume`,
+/// runs with the overwrite set (no frame of the earlier run left), and a run while
+/// another holds the directory is refused naming the holder.
+#[test]
+fn an_output_directory_holds_one_run() {
+    let dir = temp("one-run");
+    let mut m = pile(&dir);
+    m.set("stage.fill.min_duration", 0.0).unwrap();
+    m.set("stage.fill.duration", 0.002).unwrap();
+    m.set("stage.lift.duration", 0.002).unwrap();
+    Experiment::new(m.clone()).unwrap().run(|_, _| {}).unwrap();
+    let e = Experiment::new(m.clone()).unwrap().run(|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("earlier run") && e.contains("--force") && e.contains("--resume"), "{e}");
+    let mut again = Experiment::new(m.clone()).unwrap();
+    again.set_overwrite(true);
+    again.run(|_, _| {}).unwrap();
+    assert!(dir.join("after-lift.ckpt").exists());
+    // A second run while the first is running: the first holds the lock in its progress
+    // callback, where the second is started.
+    let other = temp("one-run-other");
+    let mut first = Experiment::new(pile(&other)).unwrap();
+    let second = std::sync::Mutex::new(Some(Experiment::new(pile(&other)).unwrap()));
+    let refused = std::sync::Mutex::new(None);
+    first
+        .run_through(Some("fill"), |_, _| {
+            if let Some(mut s) = second.lock().unwrap().take() {
+                s.set_overwrite(true);
+                *refused.lock().unwrap() = Some(s.run(|_, _| {}).unwrap_err().to_string());
+            }
+        })
+        .unwrap();
+    let refused = refused.into_inner().unwrap().expect("the second run was tried");
+    assert!(refused.contains("in use by another run of this process"), "{refused}");
+}

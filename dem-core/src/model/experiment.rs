@@ -11,6 +11,7 @@
 use super::Model;
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
+use crate::output::lock::{Claim, RunLock};
 use crate::output::write_atomic;
 use crate::rng::SplitMix64;
 use crate::scene::place_random;
@@ -107,6 +108,8 @@ pub struct Experiment {
     sim: Simulation,
     stages: Vec<StageSpec>,
     state: ExperimentState,
+    /// Whether a fresh run may replace an earlier run's results in its directory.
+    overwrite: bool,
 }
 
 impl Experiment {
@@ -159,7 +162,16 @@ impl Experiment {
                 rng: SplitMix64::new(model.scene().derived_seed(&format!("factory[{k}]"))),
             })
             .collect();
-        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() } })
+        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() }, overwrite: false })
+    }
+
+    /// Lets a fresh run replace an earlier run's results in its output directory (the
+    /// command line's `--force`): without it such a directory is refused, so that two
+    /// runs never mix their frames ([`crate::output::lock`]). A resumed or branched run
+    /// continues the results it finds either way. While [`run`](Self::run) runs, the
+    /// directory is locked against every other run.
+    pub fn set_overwrite(&mut self, overwrite: bool) {
+        self.overwrite = overwrite;
     }
 
     /// The simulation.
@@ -305,6 +317,13 @@ impl Experiment {
         let started = std::time::Instant::now();
         let first_step = self.sim.step_count();
         let energy_start = self.sim.energy();
+        // The directory is this run's until it returns (crate::output::lock).
+        let claim = match (first_step > 0 || self.state.stage > 0, self.overwrite) {
+            (true, _) => Claim::Continue,
+            (false, true) => Claim::Overwrite,
+            (false, false) => Claim::Fresh,
+        };
+        let _lock = dir.as_deref().map(|d| RunLock::acquire(d, claim)).transpose()?;
         if let Some(d) = &dir
             && (self.sim.step_count() == 0 || self.sim.pvd_path().is_none())
         {

@@ -69,7 +69,15 @@ fn create_temp(dir: &Path, file_name: &std::ffi::OsStr) -> Result<(File, PathBuf
     for _ in 0..16 {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let mut name = std::ffi::OsString::from(".");
-        name.push(file_name);
+        // A name near the file system's limit (255 bytes) has no room for the suffix: its
+        // temporary file is named by a hash of it instead.
+        if file_name.len() > 200 {
+            let h =
+                file_name.as_encoded_bytes().iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
+            name.push(format!("dem-{h:016x}"));
+        } else {
+            name.push(file_name);
+        }
         name.push(format!(".{}.{}.tmp", std::process::id(), n));
         let tmp = dir.join(name);
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
@@ -101,5 +109,21 @@ impl Drop for TempGuard {
         if let Some(p) = self.path.take() {
             let _ = std::fs::remove_file(p);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// A file name of 250 bytes (the limit is 255) still writes: its temporary file is
+    /// named by a hash, not by the name plus a suffix that would pass the limit.
+    #[test]
+    fn a_name_near_the_limit_writes() {
+        let dir = std::env::temp_dir().join(format!("dem_atomic_long_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{}.vtu", "p".repeat(246)));
+        super::write_atomic(&path, b"complete").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"complete");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file is left");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

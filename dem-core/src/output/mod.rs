@@ -33,6 +33,7 @@
 use std::path::PathBuf;
 
 pub mod atomic;
+pub mod lock;
 pub mod pvd;
 pub mod vtk;
 
@@ -102,6 +103,32 @@ pub enum OutputError {
         name: String,
         /// Why, and what to use instead.
         reason: String,
+    },
+
+    /// The output directory is being written by another run.
+    #[error(
+        "the output directory `{}` is in use by {holder} (its lock file `.dem-run.lock`); wait for that run \
+         to end or give this one another output directory",
+        .dir.display()
+    )]
+    Locked {
+        /// The directory.
+        dir: PathBuf,
+        /// Who holds it (`process 1234`).
+        holder: String,
+    },
+
+    /// A fresh run's output directory holds the results of an earlier run.
+    #[error(
+        "the output directory `{}` holds the results of an earlier run ({files}); continue that run with \
+         --resume, replace its results with --force, or give this run another output directory",
+        .dir.display()
+    )]
+    EarlierResults {
+        /// The directory.
+        dir: PathBuf,
+        /// Some of the files found.
+        files: String,
     },
 
     /// A `.pvd` index that cannot be written or parsed.
