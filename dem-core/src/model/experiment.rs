@@ -162,7 +162,7 @@ impl Experiment {
                 rng: SplitMix64::new(model.scene().derived_seed(&format!("factory[{k}]"))),
             })
             .collect();
-        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() }, overwrite: false })
+        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() }, overwrite: crate::output::lock::overwrite_by_default() })
     }
 
     /// Lets a fresh run replace an earlier run's results in its output directory (the

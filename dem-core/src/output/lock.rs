@@ -47,6 +47,21 @@ pub enum Claim {
     Overwrite,
 }
 
+static OVERWRITE_BY_DEFAULT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Makes every experiment built after it in this process replace earlier results in its
+/// directory (a command line's `--force`, once for the whole process); each
+/// experiment can still set its own ([`crate::model::Experiment::set_overwrite`]).
+pub fn set_overwrite_by_default(overwrite: bool) {
+    OVERWRITE_BY_DEFAULT.store(overwrite, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether experiments replace earlier results unless told otherwise (false unless
+/// [`set_overwrite_by_default`] said so).
+pub fn overwrite_by_default() -> bool {
+    OVERWRITE_BY_DEFAULT.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// The lock of one output directory, released (the file removed) when dropped.
 #[derive(Debug)]
 pub struct RunLock {
