@@ -23,6 +23,11 @@ use std::path::{Path, PathBuf};
 #[derive(Parser)]
 #[command(name = "straw", version, about = "DEM model of the banana pseudostem, and the runner of dem-core scenes")]
 struct Cli {
+    /// Replace the results of an earlier run in the output directory (without it, a new
+    /// run into a directory that holds frames or checkpoints is refused; `--resume`
+    /// continues them).
+    #[arg(long, global = true)]
+    force: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -342,7 +347,9 @@ fn registry() -> ModelRegistry {
 }
 
 fn main() -> Result<()> {
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    dem_core::output::lock::set_overwrite_by_default(cli.force);
+    match cli.command {
         Command::Demo { out, threads } => demo(&out, threads),
         Command::Run { model, out, resume, from, set, seed, threads } => {
             let mut m = Model::from_file(&model, &registry())?;
