@@ -29,6 +29,8 @@
 //!   degree of freedom and a failure map (regions beyond the uncertainty, shifts, structure
 //!   in the residual); the whitened residuals are public for the diagnosis.
 //! - [`report`] and [`plot`]: Markdown + JSON reports and SVG plots.
+//! - [`bed`]: what a run of a bed produced: height, solid fraction, settled or not.
+//! - [`views`]: side and top SVG views of a particle state, coloured by a field.
 //! - [`io`]: particle, curve and break CSV; VTK frames.
 //!
 //! Conventions: SI units, `z` up, angles in degrees in results.
@@ -82,6 +84,7 @@
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctest;
 
+pub mod bed;
 pub mod breaks;
 pub mod compare;
 pub mod crush_observables;
@@ -96,6 +99,7 @@ pub mod plot;
 pub mod replicates;
 pub mod report;
 pub mod stacking;
+pub mod views;
 
 pub use compare::{CompareOptions, Comparison, ComparisonReport, compare};
 pub use curve::{Curve, CurveAnalysis, CurveOptions, WallForceRecord};

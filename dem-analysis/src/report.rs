@@ -30,6 +30,35 @@ pub struct PlotLinks {
     pub per_comparison: Vec<Option<(String, String)>>,
 }
 
+/// `v` rounded to `digits` significant digits (at least 1), in plain notation from 1e-3
+/// to 1e6 and in scientific notation outside: for report numbers that say no more than
+/// they mean (a bed height of 12.3 mm, a time step of 2.00e-6 s).
+///
+/// ```
+/// use dem_analysis::report::sig;
+/// assert_eq!(sig(12.3456, 3), "12.3");
+/// assert_eq!(sig(0.59312, 2), "0.59");
+/// assert_eq!(sig(2.0000000000000002e-6, 3), "2.00e-6");
+/// assert_eq!(sig(1234567.0, 3), "1.23e6");
+/// assert_eq!(sig(0.0, 3), "0");
+/// ```
+pub fn sig(v: f64, digits: usize) -> String {
+    let digits = digits.max(1);
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let exponent = v.abs().log10().floor() as i32;
+    if !(-3..6).contains(&exponent) {
+        return format!("{v:.*e}", digits - 1);
+    }
+    // Round first: 9.996 to 3 digits is 10.0, whose exponent is one more.
+    let scale = 10f64.powi(digits as i32 - 1 - exponent);
+    let rounded = (v * scale).round() / scale;
+    let exponent = if rounded == 0.0 { exponent } else { rounded.abs().log10().floor() as i32 };
+    let decimals = (digits as i32 - 1 - exponent).max(0) as usize;
+    format!("{rounded:.decimals$}")
+}
+
 fn num(v: f64) -> String {
     if v == 0.0 {
         "0".into()

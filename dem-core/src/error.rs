@@ -94,6 +94,23 @@ pub enum RunError {
         /// What is wrong.
         message: String,
     },
+    /// The run stopped because its [`StopFlag`](crate::model::StopFlag) was set (a
+    /// signal, for instance): the step was finished and, when the run has an output
+    /// directory, a checkpoint written to resume from.
+    #[error("interrupted at step {step} (t = {time:.6e} s){}", match checkpoint {
+        Some(c) => format!("; checkpoint {}", c.display()),
+        None => "; no output directory, so no checkpoint".to_string(),
+    })]
+    Interrupted {
+        /// The last step done.
+        step: u64,
+        /// Simulation time after it [s].
+        time: f64,
+        /// What the flag held (the signal number, when a signal handler set it).
+        reason: usize,
+        /// The checkpoint written to resume from, if the run has an output directory.
+        checkpoint: Option<std::path::PathBuf>,
+    },
 }
 
 /// Checks that `value` is finite and strictly positive.

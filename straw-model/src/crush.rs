@@ -24,6 +24,7 @@
 //! load, work, break order and the curves.
 
 use dem_analysis::breaks::BreakSeries;
+use dem_analysis::report::sig;
 use dem_analysis::{Curve, CurveAnalysis, CurveOptions};
 use dem_core::model::{Experiment, ExperimentSummary, Model, ModelRegistry};
 use dem_core::stage::Series;
@@ -309,19 +310,31 @@ pub fn write_outputs(a: &CrushAnalysis, out: &Path) -> Result<Vec<PathBuf>, RunE
     Ok(files)
 }
 
+/// Writes the side and top views of the crushed stem at the end (`view-side.svg`,
+/// `view-top.svg`), particles coloured by type; returns the files.
+pub fn write_views(run: &CrushRun, out: &Path) -> Result<Vec<PathBuf>, RunError> {
+    let sim = run.experiment.simulation();
+    let snapshot = sim.particles().snapshot(sim.time());
+    let names: Vec<String> = sim.scene().particle_types.iter().map(|t| t.name.clone()).collect();
+    let colouring = dem_analysis::views::Colouring::types(&snapshot, &names);
+    dem_analysis::views::write_views(&snapshot, &colouring, "the stem after the crush", out)
+        .map_err(|e| RunError::Config(ConfigError::invalid("crush views", out.display(), e.to_string())))
+}
+
 /// The report's text, result first.
 pub fn report(a: &CrushAnalysis, run: &CrushRun, rate: Option<(f64, &CrushAnalysis)>) -> String {
     let sim = run.experiment.simulation();
     let k = &a.analysis;
     let mut s = String::from("# Crush test\n\n");
     s.push_str(&format!(
-        "**Peak load {:.3} N at {:.3} mm; initial stiffness {:.4e} N/m; {} sharp load drop(s); groups broke in the order {}.**\n\n",
-        k.peak.y,
-        k.peak.x * 1e3,
-        k.initial_stiffness.slope,
+        "**Peak load {} N at {} mm; initial stiffness {} N/mm; {} sharp load drop(s); groups broke in the order {}.**\n\n",
+        sig(k.peak.y, 3),
+        sig(k.peak.x * 1e3, 3),
+        sig(k.initial_stiffness.slope * 1e-3, 3),
         k.drops.len(),
         if a.order.is_empty() { "(none broke)".to_string() } else { a.order.join(" -> ") }
     ));
+    s.push_str("![load against platen travel](load-displacement.svg)\n\n![the stem after the crush, side view, coloured by particle type](view-side.svg) ![top view](view-top.svg)\n\n");
     s.push_str("The study (Figs. 7-8) gives the curve only qualitatively: the load rises overall with sharp drops where the envelope fractures; the bonds between the sheath layers (group D) break first, then the splitting along the fibres (group B); A and C almost never.\n\n");
     s.push_str(
         "## First break per bond group\n\n| group | first break at [mm] | broken in tension | broken in shear |\n|---|---|---|---|\n",
@@ -371,19 +384,19 @@ pub fn report(a: &CrushAnalysis, run: &CrushRun, rate: Option<(f64, &CrushAnalys
         None => s.push_str("(`straw crush --check-rate` also runs the crush at half the speed and compares the curves.)\n"),
     }
     s.push_str(&format!(
-        "\n## Run\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| bonds broken / in all | {:.0} / {:.0} |\n| time step | {:.3e} s ({}) |\n| steps (this call) | {} |\n| wall time (this call) | {:.1} s |\n| throughput | {:.3e} particle-steps/s |\n| threads | {} |\n| model hash | `{}` |\n\n",
+        "\n## Run\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| bonds broken / in all | {:.0} / {:.0} |\n| time step | {} s ({}) |\n| steps (this call) | {} |\n| wall time (this call) | {} s |\n| throughput | {} particle-steps/s |\n| threads | {} |\n| model hash | `{}` |\n\n",
         sim.particles().len(),
         sim.observe("bonds.broken").unwrap_or(0.0),
         sim.observe("bonds.broken").unwrap_or(0.0) + sim.observe("bonds.intact").unwrap_or(0.0),
-        sim.dt(),
+        sig(sim.dt(), 3),
         sim.time_step_limit().reason(),
         run.summary.steps,
-        run.summary.seconds,
-        run.summary.particle_steps_per_second,
+        sig(run.summary.seconds, 2),
+        sig(run.summary.particle_steps_per_second, 2),
         sim.threads(),
         run.summary.model_hash
     ));
     s.push_str(&format!("## Energy budget [J] at the end\n\n```\n{}\n```\n\n", run.summary.energy));
-    s.push_str("Files: `load-displacement.csv|svg`, `breaks.csv|svg`, `crush.csv` (the whole record), `analysis.json`, the frames `frame.pvd` (particles, bonds with stress and intact flag, platens: open in ParaView), `after-<stage>.ckpt`.\n");
+    s.push_str("Files: `load-displacement.csv|svg`, `breaks.csv|svg`, `crush.csv` (the whole record), `analysis.json`, `view-side.svg`, `view-top.svg`, the frames `frame.pvd` (particles, bonds with stress and intact flag, platens: open in ParaView, or `pvpython open_in_paraview.py`), `after-<stage>.ckpt`.\n");
     s
 }

@@ -53,6 +53,7 @@ fn crush_once(mut model: Model, out: &Path, opts: &CrushOptions, label: &str) ->
     dem_core::output::write_atomic(&out.join("crush.csv"), run.series.to_csv().as_bytes())?;
     let analysis = crush::analyse(&run.series, &dem_analysis::CurveOptions::default())?;
     crush::write_outputs(&analysis, out)?;
+    crush::write_views(&run, out)?;
     Ok((run, analysis))
 }
 

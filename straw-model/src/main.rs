@@ -12,7 +12,9 @@
 mod compare_cmd;
 mod crush_cmd;
 mod diagnose_cmd;
+mod interrupt;
 mod pile_cmd;
+mod run_report;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -42,6 +44,10 @@ enum Command {
         /// Worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// Go on after an interruption: the crush and the pile resume from their
+        /// checkpoints, parts already reported are skipped.
+        #[arg(long)]
+        resume: bool,
     },
     /// Run a model document (scene, walls, bonds, stages) through its stages.
     Run {
@@ -346,11 +352,20 @@ fn registry() -> ModelRegistry {
     straw_model::registry()
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    interrupt::main(cli)
+}
+
+fn cli() -> Result<()> {
     let cli = Cli::parse();
     dem_core::output::lock::set_overwrite_by_default(cli.force);
+    // The commands that step experiments stop cleanly on SIGINT/SIGTERM (checkpoint,
+    // how to resume); the others keep the default (the process ends at once).
+    if matches!(cli.command, Command::Demo { .. } | Command::Run { .. } | Command::Crush { .. } | Command::Pile { .. }) {
+        interrupt::install()?;
+    }
     match cli.command {
-        Command::Demo { out, threads } => demo(&out, threads),
+        Command::Demo { out, threads, resume } => demo(&out, threads, resume),
         Command::Run { model, out, resume, from, set, seed, threads } => {
             let mut m = Model::from_file(&model, &registry())?;
             m.apply_settings(&set)?;
@@ -532,52 +547,45 @@ fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) ->
     });
     bar.finish_and_clear();
     let summary = summary?;
-    let sim = exp.simulation();
-    let report = out.join("report.md");
-    let e = summary.energy;
-    let mut stages = String::from("| stage | from [s] | to [s] | steps | ended by | removed |\n|---|---|---|---|---|---|\n");
-    for s in &summary.stages {
-        let removed = s.removed.iter().map(|(r, n)| format!("{n} ({r})")).collect::<Vec<_>>().join(", ");
-        stages
-            .push_str(&format!("| {} | {:.4} | {:.4} | {} | {} | {} |\n", s.name, s.start_time, s.end_time, s.steps, s.ended_by, removed));
-    }
-    let drift = (e.total() - summary.energy_start.total()) / summary.energy_start.total().abs().max(f64::MIN_POSITIVE);
-    let text = format!(
-        "# Run report\n\nModel hash `{}`.\n\n{stages}\n| quantity | value |\n|---|---|\n| particles | {} |\n| steps (this run) | {} |\n| simulated time | {:.4} s |\n| time step | {:.3e} s |\n| wall time | {:.1} s |\n| throughput | {:.3e} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {:.2} |\n\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {:.2e} of itself over this run: the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n\nFrames: `{}` (open in ParaView).\n",
-        summary.model_hash,
-        sim.particles().len(),
-        summary.steps,
-        sim.time(),
-        sim.dt(),
-        summary.seconds,
-        summary.particle_steps_per_second,
-        sim.neighbour_search().builds,
-        2.0 * sim.contact_count() as f64 / sim.particles().len().max(1) as f64,
-        e,
-        drift,
-        summary.pvd.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
-    );
-    dem_core::output::write_atomic(&report, text.as_bytes())?;
+    let (text, files) = run_report::write(&exp, &summary, out)?;
     println!("{text}");
     println!("VTK frames and index: {}", summary.pvd.map(|p| p.display().to_string()).unwrap_or_else(|| "none".into()));
-    println!("report: {}", report.display());
+    for f in files {
+        println!("wrote {}", f.display());
+    }
     Ok(())
 }
 
 /// `straw demo`: the stem, its crush and a small pile, each with its report.
-fn demo(out: &Path, threads: usize) -> Result<()> {
+fn demo(out: &Path, threads: usize, resume: bool) -> Result<()> {
     let started = std::time::Instant::now();
     println!("== 1/3 the stem: section-20 of the banana pseudostem ==");
-    build_stem("section-20", None, &out.join("stem"), threads)?;
+    if resume && out.join("stem").join("stem.pvd").exists() {
+        println!("(--resume: {} is there)", out.join("stem").display());
+    } else {
+        build_stem("section-20", None, &out.join("stem"), threads)?;
+    }
     println!("\n== 2/3 the crush test on it ==");
-    let mut crush = straw_model::crush::default_model(&registry())?;
-    crush.set("run.threads", threads as f64)?;
-    crush_cmd::run(crush, &out.join("crush"), &crush_cmd::CrushOptions { frames: 30, check_rate: false, resume: false })?;
+    let crush_dir = out.join("crush");
+    match demo_part(&crush_dir, resume) {
+        Some(part) => {
+            let mut crush = straw_model::crush::default_model(&registry())?;
+            crush.set("run.threads", threads as f64)?;
+            crush_cmd::run(crush, &crush_dir, &crush_cmd::CrushOptions { frames: 30, check_rate: false, resume: part })?;
+        }
+        None => println!("(--resume: {} is done)", crush_dir.join("report.md").display()),
+    }
     println!("\n== 3/3 a small pile (1,000 particles, cylinder lifting) ==");
-    let small = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("pile-small.toml");
-    let mut pile = pile_cmd::pile_model(&registry(), Some(&small), &[])?;
-    pile.set("run.threads", threads as f64)?;
-    pile_cmd::run_pile(pile, &out.join("pile"), false)?;
+    let pile_dir = out.join("pile");
+    match demo_part(&pile_dir, resume) {
+        Some(part) => {
+            let small = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join("pile-small.toml");
+            let mut pile = pile_cmd::pile_model(&registry(), Some(&small), &[])?;
+            pile.set("run.threads", threads as f64)?;
+            pile_cmd::run_pile(pile, &pile_dir, part)?;
+        }
+        None => println!("(--resume: {} is done)", pile_dir.join("report.md").display()),
+    }
     println!(
         "\ndone in {:.0} s. Reports: {}/crush/report.md and {}/pile/report.md. Open {}/crush/frame.pvd, {}/pile/frame.pvd and {}/stem/stem.pvd in ParaView.",
         started.elapsed().as_secs_f64(),
@@ -588,6 +596,21 @@ fn demo(out: &Path, threads: usize) -> Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// How `straw demo --resume` treats one of its runs in `dir`: `None` when it is done (its
+/// `report.md` is newer than its checkpoint), `Some(true)` to resume from
+/// `checkpoint.ckpt`, `Some(false)` to run it from the start.
+fn demo_part(dir: &Path, resume: bool) -> Option<bool> {
+    if !resume {
+        return Some(false);
+    }
+    let modified = |p: PathBuf| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (modified(dir.join("checkpoint.ckpt")), modified(dir.join("report.md"))) {
+        (Some(c), Some(r)) if r >= c => None,
+        (Some(_), _) => Some(true),
+        (None, _) => Some(false),
+    }
 }
 
 /// Peak resident memory of this process [bytes] (VmHWM of /proc/self/status), where

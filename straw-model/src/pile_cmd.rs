@@ -44,7 +44,9 @@ pub fn run_pile(mut model: Model, out: &Path, resume: bool) -> Result<()> {
     });
     bar.finish_and_clear();
     let outcome = outcome?;
-    let files = pile::write_pile(out, &outcome)?;
+    let mut files = pile::write_pile(out, &outcome)?;
+    let end = exp.simulation().particles().snapshot(exp.simulation().time());
+    files.extend(dem_analysis::views::write_views(&end, &dem_analysis::views::Colouring::speed(&end), "the pile", out)?);
     let report = out.join("report.md");
     dem_core::output::write_atomic(&report, pile_report(&exp, &outcome).as_bytes())?;
     print!("{}", dem_analysis::stacking::both::format_table(&outcome.angle));
@@ -65,6 +67,7 @@ fn pile_report(exp: &Experiment, o: &PileOutcome) -> String {
         o.angle.silhouette.mean_deg,
         pile::study_angles().measured_mean_deg
     );
+    t.push_str("![the pile, side view, coloured by speed](view-side.svg) ![top view](view-top.svg)\n\n");
     t.push_str(&format!(
         "Surface energy {} J/m^2; {} particles in the pile, {} removed beyond the apron cut.\n\n",
         exp.model().get(SURFACE_ENERGY).map_or("-".into(), |g| format!("{g}")),

@@ -8,7 +8,7 @@
 //! state beside it (`.json`), so a run resumes where it stopped and a settled state
 //! seeds other runs ([`Experiment::branch`]).
 
-use super::Model;
+use super::{Model, StopFlag};
 use crate::energy::EnergyBudget;
 use crate::error::{ConfigError, RunError};
 use crate::output::lock::{Claim, RunLock};
@@ -110,6 +110,8 @@ pub struct Experiment {
     state: ExperimentState,
     /// Whether a fresh run may replace an earlier run's results in its directory.
     overwrite: bool,
+    /// Asked to stop between two steps ([`Experiment::set_stop`]).
+    stop: StopFlag,
 }
 
 impl Experiment {
@@ -162,7 +164,14 @@ impl Experiment {
                 rng: SplitMix64::new(model.scene().derived_seed(&format!("factory[{k}]"))),
             })
             .collect();
-        Ok(Experiment { model, sim, stages, state: ExperimentState { factories, records, ..Default::default() }, overwrite: crate::output::lock::overwrite_by_default() })
+        Ok(Experiment {
+            model,
+            sim,
+            stages,
+            state: ExperimentState { factories, records, ..Default::default() },
+            overwrite: crate::output::lock::overwrite_by_default(),
+            stop: StopFlag::process(),
+        })
     }
 
     /// Lets a fresh run replace an earlier run's results in its output directory (the
@@ -172,6 +181,55 @@ impl Experiment {
     /// directory is locked against every other run.
     pub fn set_overwrite(&mut self, overwrite: bool) {
         self.overwrite = overwrite;
+    }
+
+    /// Lets `flag` stop the run cleanly, in place of the process's flag
+    /// ([`StopFlag::process`], which every experiment watches by default): after every
+    /// step the runner looks at it, and once it is set it writes `checkpoint.ckpt` (and
+    /// its runner state) and the record CSVs into the output directory and returns
+    /// [`RunError::Interrupted`]; [`resume`](Self::resume) from that checkpoint ends
+    /// bit-identically to a run that was never stopped.
+    ///
+    /// ```
+    /// use dem_core::model::{Experiment, Model, ModelRegistry, StopFlag};
+    /// use dem_core::RunError;
+    /// let doc = r#"
+    ///     [domain]
+    ///     lo = [-0.1, -0.1, -0.1]
+    ///     hi = [0.1, 0.1, 0.1]
+    ///     [run]
+    ///     dt = 1e-6
+    ///     steps = 100
+    ///     [[material]]
+    ///     name = "glass"
+    ///     youngs_modulus = 4.8e10
+    ///     poisson = 0.2
+    ///     density = 2800.0
+    ///     [[particle_type]]
+    ///     name = "bead"
+    ///     material = "glass"
+    ///     [[interaction]]
+    ///     materials = ["glass", "glass"]
+    ///     restitution = 0.5
+    ///     static_friction = 0.3
+    ///     [[particles]]
+    ///     kind = "list"
+    ///     type = "bead"
+    ///     radius = 0.01
+    ///     positions = [[0.0, 0.0, 0.0]]
+    /// "#;
+    /// let model = Model::from_toml(doc, ".", &ModelRegistry::with_core()).unwrap();
+    /// let mut exp = Experiment::new(model).unwrap();
+    /// let flag = StopFlag::new();
+    /// exp.set_stop(flag.clone());
+    /// flag.request(2); // as a SIGINT handler would
+    /// match exp.run(|_, _| {}) {
+    ///     Err(RunError::Interrupted { step, reason, .. }) => assert_eq!((step, reason), (1, 2)),
+    ///     other => panic!("expected an interruption, got {:?}", other.map(|s| s.steps)),
+    /// }
+    /// ```
+    pub fn set_stop(&mut self, flag: StopFlag) {
+        self.stop = flag;
     }
 
     /// The simulation.
@@ -377,6 +435,9 @@ impl Experiment {
                         self.save(&d.join("checkpoint.ckpt"))?;
                     }
                 }
+                if let Some(reason) = self.stop.requested() {
+                    return Err(self.interrupt(dir.as_deref(), reason));
+                }
             };
             let report = StageReport {
                 name: stage.name.clone(),
@@ -410,6 +471,27 @@ impl Experiment {
             pvd: self.sim.pvd_path().map(Path::to_path_buf),
             model_hash: self.model.hash(),
         })
+    }
+
+    /// Writes what a resume needs (the checkpoint, the records so far, the `.pvd`
+    /// index as it stands) and describes the interruption; a failure to write is
+    /// returned in its place.
+    fn interrupt(&mut self, dir: Option<&Path>, reason: usize) -> RunError {
+        let (step, time) = (self.sim.step_count(), self.sim.time());
+        let Some(d) = dir else {
+            return RunError::Interrupted { step, time, reason, checkpoint: None };
+        };
+        let checkpoint = d.join("checkpoint.ckpt");
+        let written = self.save(&checkpoint).and_then(|()| {
+            for series in &self.state.records {
+                write_atomic(&d.join(format!("{}.csv", series.name)), series.to_csv().as_bytes())?;
+            }
+            Ok(())
+        });
+        match written {
+            Ok(()) => RunError::Interrupted { step, time, reason, checkpoint: Some(checkpoint) },
+            Err(e) => e,
+        }
     }
 
     /// Adds a row to every `[[record]]` due at this step.

@@ -52,11 +52,13 @@ mod experiment;
 mod hash;
 mod params;
 mod path;
+mod stop;
 
 pub use experiment::{Experiment, ExperimentState, ExperimentSummary, FactoryState, StageReport};
 pub use hash::{code_version, fnv1a};
 pub use params::Param;
 pub use path::{get_path, set_path};
+pub use stop::StopFlag;
 
 use crate::contact::{EffectRegistry, ParamInfo};
 use crate::error::ConfigError;

@@ -3,6 +3,8 @@
 //! * [`vtk`]: a plain [`Frame`] (points, one kind of cell, point and cell fields) written to
 //!   and read from VTK XML UnstructuredGrid files (`.vtu`), plus the conversion between a
 //!   [`Snapshot`](crate::Snapshot) and a particle frame.
+//! * [`paraview`]: `open_in_paraview.py`, the pvpython script written beside every `.pvd`
+//!   (spheres scaled by radius, bonds as lines, walls as surfaces, coloured by speed).
 //! * [`pvd`]: the ParaView time-series index (`.pvd`) with several parts per time step
 //!   (particles, contacts, walls, bonds, ...), and [`FrameSeries`], which names the files and
 //!   keeps the index up to date after every frame.
@@ -34,6 +36,7 @@ use std::path::PathBuf;
 
 pub mod atomic;
 pub mod lock;
+pub mod paraview;
 pub mod pvd;
 pub mod vtk;
 

@@ -268,12 +268,14 @@ impl FrameSeries {
     /// Starts a new series in `dir` (created if needed), replacing any index of the same prefix.
     ///
     /// An empty index is written at once, so an unwritable output directory fails at the start
-    /// of a run rather than after the first hour.
+    /// of a run rather than after the first hour, and with it `open_in_paraview.py`
+    /// ([`paraview`](super::paraview)), which opens the series in ParaView.
     pub fn create(dir: &Path, prefix: &str) -> Result<Self, OutputError> {
         check_name("prefix", prefix)?;
         std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
         let series = Self::resume(dir, prefix, 0, Vec::new());
         series.index.write()?;
+        super::paraview::write_script(series.pvd_path())?;
         Ok(series)
     }
 

@@ -68,7 +68,7 @@ impl TimeStepLimit {
                 best = p.clone();
             }
         }
-        format!("{} x {} {:e} s", self.safety, best.1, best.0)
+        format!("{} x {} {:.3e} s", self.safety, best.1, best.0)
     }
 }
 
