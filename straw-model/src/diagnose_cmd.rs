@@ -35,6 +35,69 @@ pub struct DiagnoseArgs {
     pub baseline: Vec<String>,
     /// `K/N`.
     pub shard: Option<String>,
+    /// `--emit-slurm`: write the Slurm scripts instead of running.
+    pub emit: Option<EmitSlurm>,
+}
+
+/// `straw diagnose --emit-slurm FILE [--slurm-tasks N]` ([`straw_model::slurm`]).
+pub struct EmitSlurm {
+    /// The array's script.
+    pub file: PathBuf,
+    /// Tasks (default: one per run of the plan).
+    pub tasks: Option<usize>,
+    /// `--scene`, as given.
+    pub scene: Option<PathBuf>,
+    /// `--set PATH=VALUE`, as given.
+    pub set: Vec<String>,
+}
+
+/// Writes the Slurm scripts of the diagnosis `args`/`d` (`runs` in its plan): every path
+/// absolute, the same arguments as this call.
+fn emit_slurm(e: &EmitSlurm, args: &LoopArgs, d: &DiagnoseArgs, runs: usize) -> Result<()> {
+    anyhow::ensure!(d.shard.is_none(), "--emit-slurm with --shard: the scripts give each task its shard; leave --shard out");
+    let found = |what: &str, p: &std::path::Path| {
+        std::fs::canonicalize(p).with_context(|| format!("{what} {}: cannot find it (the scripts need its absolute path)", p.display()))
+    };
+    let abs = |what: &str, p: &std::path::Path| std::path::absolute(p).with_context(|| format!("{what} {}: no absolute path", p.display()));
+    let path_text = |p: PathBuf| p.to_string_lossy().into_owned();
+    let mut a: Vec<String> = Vec::new();
+    if let Some(scene) = &e.scene {
+        a.extend(["--scene".into(), path_text(found("--scene", scene)?)]);
+    }
+    a.extend(["--measurements".into(), path_text(found("--measurements", &args.measurements)?)]);
+    if !d.candidates.is_empty() {
+        a.extend(["--candidates".into(), d.candidates.join(",")]);
+    }
+    if !d.baseline.is_empty() {
+        a.extend(["--baseline".into(), d.baseline.join(",")]);
+    }
+    a.extend(["--seeds".into(), args.seeds.clone()]);
+    for p in &args.probes {
+        a.extend(["--probe".into(), p.clone()]);
+    }
+    for s in &e.set {
+        a.extend(["--set".into(), s.clone()]);
+    }
+    let job = straw_model::slurm::SlurmDiagnosis {
+        straw: std::env::current_exe().and_then(std::fs::canonicalize).context("the straw binary's path")?,
+        args: a,
+        cache: abs("--cache", &args.cache)?,
+        out: abs("--out", &args.out)?,
+        tasks: e.tasks.unwrap_or(runs),
+        cpus_per_task: args.jobs.unwrap_or(1),
+    };
+    let (array, last) = job.write(&abs("--emit-slurm", &e.file)?)?;
+    println!(
+        "wrote {} (a job array of {} task(s) over the {runs} runs of the plan, {} core(s) each, into the cache {}) and {} (the diagnosis from the cache, into {})",
+        array.display(),
+        job.tasks,
+        job.cpus_per_task,
+        job.cache.display(),
+        last.display(),
+        job.out.display()
+    );
+    println!("submit: {}", straw_model::slurm::submit_command(&array, &last));
+    Ok(())
 }
 
 fn parse_probes(list: &[String]) -> Result<Vec<(String, f64)>> {
@@ -86,6 +149,9 @@ pub fn run_diagnose(model: Model, args: &LoopArgs, d: &DiagnoseArgs) -> Result<(
     let candidates = library.select(&d.candidates)?;
     // The plan's runs (candidates that do not apply to the document are left out).
     let total = straw_model::diagnose::plan(&model, &candidates, &s)?.runs.len() as u64;
+    if let Some(e) = &d.emit {
+        return emit_slurm(e, args, d, total as usize);
+    }
     println!(
         "diagnose: {} against {}, {} candidate(s) ({}), {} baseline parameter(s), {} seed(s): {} runs{}, cache {}",
         model.file(),

@@ -62,5 +62,6 @@ pub fn registry() -> dem_core::model::ModelRegistry {
 pub mod diagnose;
 pub mod observed;
 pub mod pile;
+pub mod slurm;
 pub mod stem;
 pub mod synth;

@@ -241,6 +241,12 @@ enum Command {
         /// Set a parameter of every run: PATH=VALUE; repeatable.
         #[arg(long = "set")]
         set: Vec<String>,
+        /// Run nothing: write a Slurm job array to FILE (task K runs --shard K/N into the cache) and FILE.final (the diagnosis from the cache, after the array).
+        #[arg(long, value_name = "FILE")]
+        emit_slurm: Option<PathBuf>,
+        /// Tasks of the Slurm array (default: one per run of the plan).
+        #[arg(long, requires = "emit_slurm")]
+        slurm_tasks: Option<usize>,
     },
     /// Calibrate effects with the real model: bounded Brent (one) or Levenberg-Marquardt (several), seeds fixed; error before and after with seed bands.
     Calibrate {
@@ -454,10 +460,25 @@ fn cli() -> Result<()> {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
             compare_cmd::run_compare(m, &compare_cmd::CompareArgs { measurements, seeds, jobs, cache, no_cache, out })
         }
-        Command::Diagnose { scene, measurements, candidates, baseline, seeds, jobs, cache, shard, probes, out, set } => {
+        Command::Diagnose {
+            scene,
+            measurements,
+            candidates,
+            baseline,
+            seeds,
+            jobs,
+            cache,
+            shard,
+            probes,
+            out,
+            set,
+            emit_slurm,
+            slurm_tasks,
+        } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
+            let emit = emit_slurm.map(|file| diagnose_cmd::EmitSlurm { file, tasks: slurm_tasks, scene, set });
             let args = diagnose_cmd::LoopArgs { measurements, seeds, jobs, cache, out, probes };
-            diagnose_cmd::run_diagnose(m, &args, &diagnose_cmd::DiagnoseArgs { candidates, baseline, shard })
+            diagnose_cmd::run_diagnose(m, &args, &diagnose_cmd::DiagnoseArgs { candidates, baseline, shard, emit })
         }
         Command::Calibrate { scene, measurements, effect, start, seeds, jobs, cache, probes, out, set } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;
