@@ -3,98 +3,234 @@
 //! seeds, a 0.9 time step, +-1 degree and 0.2 mm of instrument noise), a diagnosis with
 //! the shipped candidates, then a calibration of the winner with the real model.
 //!
-//! Each case asserts what the design asks: the true effect ranks first (or nothing is
-//! claimed in the null case), the calibrated parameter's interval holds the truth, and
-//! the error after calibration is within 1.5 times the noise floor (whitened RMS <= 1.5).
-//! The runs of one test share a cache in a temporary directory.
+//! The rungs (design: `shared/design/diagnosis.md`, "Testing it fairly"):
+//!
+//! - no hidden effect: nothing is claimed;
+//! - hidden JKR cohesion at 0.005 J/m^2, hidden rolling resistance: the true effect ranks
+//!   first, the calibrated interval holds the truth, the error after calibration is
+//!   within 1.5 times the noise floor (whitened RMS <= 1.5);
+//! - a confounded pair: a lab that measured the mean stacking angle only (as the study
+//!   did) cannot tell cohesion from friction; the warning fires and names the computed
+//!   observable that would separate them, and measuring it does.
+//!
+//! The tests on the fixture as it is share one run cache (same model and seed, same
+//! key): the shipped candidates' baseline and probe runs are done once, by the first
+//! test that needs them (the others wait for it), and the truth runs of one hidden
+//! effect are made once.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 
+use dem_analysis::MeasurementSet;
+use dem_analysis::diagnose::{Diagnosis, Warning};
 use dem_core::model::Model;
-use straw_model::diagnose::{CalibrateSettings, CandidateLibrary, DiagnoseSettings, calibrate_pile, diagnose_pile};
+use straw_model::diagnose::{
+    CalibrateSettings, Candidate, CandidateLibrary, DiagnoseOutcome, DiagnoseSettings, calibrate_pile, diagnose_pile,
+};
 use straw_model::synth::{SynthSettings, synth_pile};
+
+const ROLLING: &str = "interaction.straw.straw.rolling_friction";
+
+/// Tests that use the shared cache; the last one to finish removes it.
+const CACHE_USERS: usize = 4;
+static FINISHED: AtomicUsize = AtomicUsize::new(0);
 
 fn fixture() -> Model {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/pile-diag.toml");
     Model::from_file(&path, &straw_model::registry()).unwrap()
 }
 
-fn cache(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("straw-ladder-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn settings(model: &Model, cache: &Path) -> DiagnoseSettings {
-    DiagnoseSettings { seeds: vec![1, 2, 3, 4], jobs: 2, cache_dir: Some(cache.to_path_buf()), ..DiagnoseSettings::for_model(model) }
-}
-
 fn quiet(_: &str) {}
 
-/// Synthetic measurements, diagnosis, and (when a path is hidden) calibration of the
-/// winner, on the fixture with `base` set (in the fitted model and the truth alike).
-fn ladder(name: &str, base: &[(&str, f64)], hidden: &[(&str, f64)], expect: Option<&str>) {
-    let started = std::time::Instant::now();
-    let mut model = fixture();
-    for (p, v) in base {
-        model.set(p, *v).unwrap();
+/// The run cache of this test process.
+fn cache() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("straw-ladder-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    })
+}
+
+fn done() {
+    if FINISHED.fetch_add(1, Ordering::SeqCst) + 1 == CACHE_USERS {
+        let runs = dem_core::cache::RunCache::open(cache()).and_then(|c| c.keys()).map_or(0, |k| k.len());
+        eprintln!("ladder: {runs} distinct runs in the shared cache");
+        let _ = std::fs::remove_dir_all(cache());
     }
-    let dir = cache(name);
-    let synth = SynthSettings {
-        hidden: hidden.iter().map(|(p, v)| (p.to_string(), *v)).collect(),
-        jobs: 2,
-        cache_dir: Some(dir.clone()),
-        ..SynthSettings::for_model(&model)
-    };
-    let (measured, _) = synth_pile(&model, &synth, &quiet).unwrap();
-    let settings = settings(&model, &dir);
-    let library = CandidateLibrary::shipped();
-    let candidates = library.select(&[]).unwrap();
-    let outcome = diagnose_pile(&model, &measured, &candidates, &settings, &quiet).unwrap();
-    let d = outcome.diagnosis.as_ref().unwrap();
-    let summary = outcome.summary();
-    eprintln!("{name}:\n{summary}");
-    let Some(expect) = expect else {
-        assert!(d.claimed().is_empty(), "the null case claims an effect:\n{summary}");
-        assert!(d.selection.is_empty(), "{summary}");
-        eprintln!("{name}: {:.0} s", started.elapsed().as_secs_f64());
-        return;
-    };
-    assert_eq!(d.ranking[0].name, expect, "the true effect does not rank first:\n{summary}");
+}
+
+fn settings(model: &Model) -> DiagnoseSettings {
+    DiagnoseSettings { seeds: vec![1, 2, 3, 4], jobs: 2, cache_dir: Some(cache().to_path_buf()), ..DiagnoseSettings::for_model(model) }
+}
+
+/// The fixture's baseline and shipped-candidate runs, done once: the first caller runs
+/// them (the diagnosis of the null case's measurements, on two cores) while the others
+/// wait, then every diagnosis of the fixture reads them from the cache.
+fn warm_fixture() -> &'static DiagnoseOutcome {
+    static WARM: OnceLock<DiagnoseOutcome> = OnceLock::new();
+    WARM.get_or_init(|| {
+        let model = fixture();
+        let null = measured(&model, &[]);
+        let outcome = diagnose(&model, &null, &CandidateLibrary::shipped().candidates, "null (the shared runs)");
+        assert!(outcome.runs_missing.is_empty(), "a run of the fixture's plan failed: {:?}", outcome.runs_missing);
+        outcome
+    })
+}
+
+/// Synthetic measurements of `model` with `hidden` set, made once per (model, hidden).
+fn measured(model: &Model, hidden: &[(&str, f64)]) -> MeasurementSet {
+    type Memo = Mutex<HashMap<String, Arc<OnceLock<MeasurementSet>>>>;
+    static MEMO: OnceLock<Memo> = OnceLock::new();
+    let key = format!("{} {hidden:?}", model.hash());
+    let slot = MEMO.get_or_init(Default::default).lock().unwrap().entry(key).or_default().clone();
+    slot.get_or_init(|| {
+        let synth = SynthSettings {
+            hidden: hidden.iter().map(|(p, v)| (p.to_string(), *v)).collect(),
+            jobs: 2,
+            cache_dir: Some(cache().to_path_buf()),
+            ..SynthSettings::for_model(model)
+        };
+        synth_pile(model, &synth, &quiet).unwrap().0
+    })
+    .clone()
+}
+
+/// Only the observables `keep` (a lab that measured some).
+fn only(set: &MeasurementSet, keep: &[&str]) -> MeasurementSet {
+    let mut s = set.clone();
+    s.experiments[0].observables.retain(|o| keep.contains(&o.name.as_str()));
+    assert_eq!(s.experiments[0].observables.len(), keep.len(), "not every one of {keep:?} is measured");
+    s
+}
+
+fn diagnose(model: &Model, measured: &MeasurementSet, candidates: &[Candidate], name: &str) -> DiagnoseOutcome {
+    let outcome = diagnose_pile(model, measured, candidates, &settings(model), &quiet).unwrap();
+    eprintln!("{name}:\n{}", outcome.summary());
+    outcome
+}
+
+/// The true effect ranks first and is claimed; calibrated from the diagnosis's estimate
+/// with the real model, its interval holds the truth, chi2 falls and the whitened RMS
+/// error is at most 1.5 (1 is the noise floor).
+fn ranks_first_and_calibrates(model: &Model, measured: &MeasurementSet, d: &Diagnosis, summary: &str, effect: &Candidate, truth: f64) {
+    assert_eq!(d.ranking[0].name, effect.name, "the true effect does not rank first:\n{summary}");
     assert!(d.ranking[0].claimed, "{summary}");
-    // Calibrate the winner with the real model, from the diagnosis's estimate.
-    let effect = library.get(expect).unwrap().clone();
-    let truth = hidden.iter().find(|(p, _)| *p == effect.path).unwrap().1;
-    let cal = CalibrateSettings { start: Some(vec![d.ranking[0].value_after]), ..CalibrateSettings::from_diagnose(&settings) };
-    let c = calibrate_pile(&model, &measured, &[effect], &cal, &quiet).unwrap();
+    let cal = CalibrateSettings { start: Some(vec![d.ranking[0].value_after]), ..CalibrateSettings::from_diagnose(&settings(model)) };
+    let c = calibrate_pile(model, measured, std::slice::from_ref(effect), &cal, &quiet).unwrap();
     let cs = c.summary();
     eprintln!("{cs}");
     let e = &c.effects[0];
     assert!(e.interval.0 <= truth && truth <= e.interval.1, "the calibrated interval misses the truth {truth}:\n{cs}");
     assert!(c.after.rms_z() <= 1.5, "the error after calibration is above 1.5 times the noise floor:\n{cs}");
     assert!(c.after.chi2 < c.before.chi2, "{cs}");
+}
+
+/// A hidden library effect on `base` (set in the fitted model and the truth alike).
+fn hidden_library_effect(name: &str, base: &[(&str, f64)], hidden: &[(&str, f64)], expect: &str) {
+    let started = std::time::Instant::now();
+    let mut model = fixture();
+    for (p, v) in base {
+        model.set(p, *v).unwrap();
+    }
+    if base.is_empty() {
+        warm_fixture();
+    }
+    let measured = measured(&model, hidden);
+    let library = CandidateLibrary::shipped();
+    let outcome = diagnose(&model, &measured, &library.candidates, name);
+    let d = outcome.diagnosis.as_ref().unwrap();
+    let effect = library.get(expect).unwrap();
+    let truth = hidden.iter().find(|(p, _)| *p == effect.path).unwrap().1;
+    ranks_first_and_calibrates(&model, &measured, d, &outcome.summary(), effect, truth);
     // A repeated diagnosis re-runs nothing.
-    let again = diagnose_pile(&model, &measured, &candidates, &settings, &quiet).unwrap();
+    let again = diagnose_pile(&model, &measured, &library.candidates, &settings(&model), &quiet).unwrap();
     assert_eq!(again.runs_done, 0);
     assert_eq!(again.diagnosis.as_ref().unwrap().ranking[0].name, expect);
-    let _ = std::fs::remove_dir_all(&dir);
     eprintln!("{name}: {:.0} s", started.elapsed().as_secs_f64());
+    done();
 }
 
 #[test]
 fn null_case_claims_nothing() {
-    ladder("null", &[], &[], None);
+    let started = std::time::Instant::now();
+    let outcome = warm_fixture();
+    let d = outcome.diagnosis.as_ref().unwrap();
+    let summary = outcome.summary();
+    assert!(d.claimed().is_empty(), "the null case claims an effect:\n{summary}");
+    assert!(d.selection.is_empty(), "{summary}");
+    assert!(!d.unexplained(), "the null case calls a discrepancy unexplained:\n{summary}");
+    eprintln!("null: {:.0} s", started.elapsed().as_secs_f64());
+    done();
 }
 
 #[test]
 fn hidden_jkr_cohesion_ranks_first_and_calibrates() {
-    ladder("jkr", &[], &[(straw_model::pile::SURFACE_ENERGY, 0.005)], Some("jkr"));
+    hidden_library_effect("jkr", &[], &[(straw_model::pile::SURFACE_ENERGY, 0.005)], "jkr");
 }
 
 /// From rolling friction 0.2 to a hidden 0.45 (from the fixture's 0.35 to 0.45 the
 /// pile changes by less than the seed noise of four seeds: chi2 16.9 over 13 points).
 #[test]
 fn hidden_rolling_resistance_ranks_first_and_calibrates() {
-    const ROLLING: &str = "interaction.straw.straw.rolling_friction";
-    ladder("rolling", &[(ROLLING, 0.2)], &[(ROLLING, 0.45)], Some("rolling"));
+    hidden_library_effect("rolling", &[(ROLLING, 0.2)], &[(ROLLING, 0.45)], "rolling");
+}
+
+/// The observable group that measures a computed scalar (`pile.profile.r10` is a point
+/// of the curve `pile.profile`).
+fn group_of(observable: &str) -> &str {
+    if observable.starts_with("angle.slice.") {
+        "angle.slices"
+    } else if observable.starts_with("pile.profile.") {
+        "pile.profile"
+    } else {
+        observable
+    }
+}
+
+/// The study measured the mean stacking angle only. With hidden cohesion, that one number
+/// cannot tell JKR cohesion from friction between grains (both raise the angle: one
+/// observable, collinear signatures); the warning names the computed but unmeasured
+/// observable that would separate them, and once it is measured too (the lab measures
+/// it: no new run) they are told apart.
+#[test]
+fn a_confounded_pair_is_flagged_with_the_observable_that_separates_it() {
+    let started = std::time::Instant::now();
+    warm_fixture();
+    let model = fixture();
+    let full = measured(&model, &[(straw_model::pile::SURFACE_ENERGY, 0.005)]);
+    let angle_only = only(&full, &["angle.mean"]);
+    // The material candidates (a second cohesion law would be a second confounded pair).
+    let candidates =
+        CandidateLibrary::shipped().select(&["jkr", "rolling", "friction", "wall-friction", "restitution"].map(String::from)).unwrap();
+    let outcome = diagnose(&model, &angle_only, &candidates, "confounded");
+    assert_eq!(outcome.runs_done, 0, "the confounded case needs no run beyond the shared ones");
+    let d = outcome.diagnosis.as_ref().unwrap();
+    let summary = outcome.summary();
+    let pair = d.warnings.iter().find_map(|w| match w {
+        Warning::Indistinguishable { a, b, separated_by, message, .. } if [a, b].contains(&&"jkr".to_string()) => {
+            Some((if a == "jkr" { b.clone() } else { a.clone() }, separated_by.clone(), message.clone()))
+        }
+        _ => None,
+    });
+    let (other, by, message) = pair.unwrap_or_else(|| panic!("no `cannot be told apart` warning names jkr:\n{summary}"));
+    assert!(message.contains("cannot be told apart with these observables"), "{message}");
+    let by = by.unwrap_or_else(|| panic!("the warning names no separating observable:\n{summary}"));
+    assert!(outcome.layout.scalars.contains(&by), "`{by}` is not a computed, unmeasured observable:\n{summary}");
+    assert!(message.contains(&format!("measuring {by} would separate them")), "{message}");
+    // The lab measures what the warning names: the pair is told apart.
+    let group = group_of(&by);
+    let both = only(&full, &["angle.mean", group]);
+    let outcome = diagnose(&model, &both, &candidates, &format!("confounded, {group} measured too"));
+    assert_eq!(outcome.runs_done, 0);
+    let d = outcome.diagnosis.as_ref().unwrap();
+    let still = d
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::Indistinguishable { a, b, .. } if (a == "jkr" && *b == other) || (b == "jkr" && *a == other)));
+    assert!(!still, "measuring {group} does not separate jkr and {other}:\n{}", outcome.summary());
+    eprintln!("confounded (jkr and {other}, separated by {by}): {:.0} s", started.elapsed().as_secs_f64());
+    done();
 }
