@@ -98,7 +98,28 @@ impl CsvTable {
             if t.is_empty() || t.starts_with('#') {
                 continue;
             }
+            if let Some(c) = t.chars().find(|c| c.is_control() && *c != '\t') {
+                return Err(AnalysisError::parse(
+                    source,
+                    line,
+                    "line",
+                    format!("the line holds the control character {:?}: this is not a text CSV file", c),
+                    "export the data as text CSV (UTF-8)",
+                ));
+            }
             let fields = split_csv_line(t, source, line)?;
+            if let Some((_, h)) = &header
+                && fields.len() > h.len()
+                && fields[h.len()..].iter().any(|f| !f.is_empty())
+            {
+                return Err(AnalysisError::parse(
+                    source,
+                    line,
+                    format!("field {}", h.len() + 1),
+                    format!("the line has {} fields but the header names {} columns", fields.len(), h.len()),
+                    "give every line one field per header column (quote a field that holds a comma)",
+                ));
+            }
             if header.is_none() {
                 header = Some((line, fields.iter().map(|f| f.trim().to_ascii_lowercase()).collect()));
             } else {
@@ -252,6 +273,16 @@ pub fn parse_particles_csv(text: &str, source: &str) -> Result<Snapshot> {
     let cr = t.require("radius", what)?;
     let ck = t.column("kind").or_else(|| t.column("type"));
     let n = t.rows.len();
+    if n == 0 {
+        return Err(AnalysisError::parse(
+            source,
+            t.header_line,
+            "id",
+            "the file holds no particle (a header and no data lines)",
+            "export the particles below the header, one per line",
+        ));
+    }
+    let mut seen: std::collections::HashMap<u64, usize> = std::collections::HashMap::with_capacity(n);
     let mut id = Vec::with_capacity(n);
     let mut kind = Vec::with_capacity(n);
     let mut position = Vec::with_capacity(n);
@@ -267,6 +298,15 @@ pub fn parse_particles_csv(text: &str, source: &str) -> Result<Snapshot> {
                 "give each particle an integer id (0, 1, 2, ...)",
             )
         })?;
+        if let Some(first) = seen.insert(pid, row.line) {
+            return Err(AnalysisError::parse(
+                source,
+                row.line,
+                "id",
+                format!("id {pid} was given already on line {first}"),
+                "give each particle its own id",
+            ));
+        }
         let r = t.number(row, cr)?;
         if r <= 0.0 {
             return Err(AnalysisError::parse(

@@ -728,12 +728,22 @@ impl MeasurementSet {
     pub fn read(path: &Path) -> Result<Self> {
         let text = crate::io::read_text(path)?;
         let name = path.display().to_string();
-        match ext(path).as_deref() {
+        let set = match ext(path).as_deref() {
             Some("toml") => Self::from_toml_str(&text, &name),
             Some("csv") => Self::from_csv_str(&text, &name),
             Some("json") => Self::from_json_str(&text, &name),
-            _ => Err(AnalysisError::invalid(name, "unknown measurement file type", "use a .toml, .csv or .json file")),
+            _ => Err(AnalysisError::invalid(name.clone(), "unknown measurement file type", "use a .toml, .csv or .json file")),
+        }?;
+        // A file that holds nothing to compare with is a mistake (the wrong file, an
+        // export that failed), not an empty comparison.
+        if set.experiments.iter().all(|e| e.observables.is_empty()) {
+            return Err(AnalysisError::invalid(
+                name,
+                "the file holds no observable",
+                "give at least one [[experiment.observable]] (TOML, JSON) or one data row (CSV); see the measurement format in the dem_analysis::measurement docs",
+            ));
         }
+        Ok(set)
     }
 
     /// The set in the TOML format.

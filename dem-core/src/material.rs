@@ -64,6 +64,14 @@ impl Material {
 
     /// Checks the constants; `field` is the material's path in the scene.
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        // Each modulus as written, before either is derived from the other: a negative
+        // shear modulus is reported as itself, not as the Young's modulus it gives.
+        if let Some(e) = self.youngs_modulus {
+            positive(&format!("{field}.youngs_modulus"), e)?;
+        }
+        if let Some(g) = self.shear_modulus {
+            positive(&format!("{field}.shear_modulus"), g)?;
+        }
         match (self.youngs_modulus, self.shear_modulus) {
             (None, None) => {
                 return Err(ConfigError::invalid(

@@ -88,6 +88,7 @@ impl Particles {
     pub fn push(&mut self, p: &NewParticle, density: f64) -> Result<ParticleId, ConfigError> {
         let field = format!("particle {}", self.next_id);
         positive(&format!("{field}.radius"), p.radius)?;
+        positive(&format!("{field}.density"), density)?;
         for (name, v) in [("position", &p.position), ("velocity", &p.velocity), ("angular_velocity", &p.angular_velocity)] {
             if !v.iter().all(|c| c.is_finite()) {
                 return Err(ConfigError::invalid(format!("{field}.{name}"), format!("{v:?}"), "must be finite"));

@@ -186,6 +186,14 @@ impl Scene {
                 }
             }
         }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(ConfigError::invalid(
+                "gravity",
+                format!("{:?}", self.gravity),
+                "must be three finite numbers [m/s^2], e.g. [0.0, 0.0, -9.81]",
+            ));
+        }
+        check_prefix(&self.output.prefix)?;
         if let Some(d) = self.run.duration
             && !(d.is_finite() && d > 0.0 && d <= 1e7)
         {
@@ -520,7 +528,8 @@ pub enum ParticleSource {
         /// Particle type name.
         #[serde(rename = "type")]
         kind: String,
-        /// How many particles.
+        /// How many particles (an integer, or a whole number such as `1e4`).
+        #[serde(deserialize_with = "count")]
         count: u32,
         /// Radius or `[min, max]` range [m].
         radius: RadiusSpec,
@@ -544,8 +553,9 @@ pub enum ParticleSource {
         kind: String,
         /// The insertion region (particles lie wholly inside).
         region: Region,
-        /// How many particles (give this or `solid_fraction`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
+        /// How many particles (give this or `solid_fraction`; an integer, or a whole
+        /// number such as `1e4`).
+        #[serde(default, deserialize_with = "optional_count", skip_serializing_if = "Option::is_none")]
         count: Option<u32>,
         /// Volume of the particles over the region's volume (give this or `count`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -559,6 +569,37 @@ pub enum ParticleSource {
         #[serde(default)]
         velocity: [f64; 3],
     },
+}
+
+/// A particle count as written: an integer, or a float that is a whole number (`1e6`).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum CountValue {
+    Int(i64),
+    Float(f64),
+}
+
+fn count<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    let v = CountValue::deserialize(d)?;
+    let n = match v {
+        CountValue::Int(n) => n as f64,
+        CountValue::Float(x) => x,
+    };
+    if n.is_finite() && n >= 0.0 && n.fract() == 0.0 && n <= u32::MAX as f64 {
+        return Ok(n as u32);
+    }
+    let need = if n.is_finite() && n > 0.0 {
+        format!(" ({n:e} particles need about {:.3e} GiB)", n * BYTES_PER_PARTICLE as f64 / (1u64 << 30) as f64)
+    } else {
+        String::new()
+    };
+    Err(serde::de::Error::custom(format!(
+        "`count` = {n}{need}: a count is a whole number from 0 to {MAX_PARTICLES_PER_SOURCE} per source; lower it"
+    )))
+}
+
+fn optional_count<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+    count(d).map(Some)
 }
 
 /// Most particles one source may make: beyond this a typo (`count = 1e9`) would
@@ -587,6 +628,10 @@ impl ParticleSource {
                         format!("give one velocity per position ({}) or none", positions.len()),
                     ));
                 }
+                check_distinct(field, positions, *radius)?;
+                for (k, v) in velocities.iter().enumerate() {
+                    finite3(&format!("{field}.velocities[{k}]"), v)?;
+                }
                 for (k, p) in positions.iter().enumerate() {
                     let v = velocities.get(k).copied().unwrap_or([0.0; 3]);
                     out.push(particle(t, vec3(*p), *radius, vec3(v), *frozen));
@@ -596,16 +641,21 @@ impl ParticleSource {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
                 positive(&format!("{field}.radius"), *radius)?;
                 positive(&format!("{field}.spacing"), *spacing)?;
+                if *spacing < 1e-3 * radius {
+                    return Err(ConfigError::invalid(
+                        format!("{field}.spacing"),
+                        spacing,
+                        format!("puts neighbouring particles at one place (radius {radius:e} m); give about 2 x radius or more"),
+                    ));
+                }
+                if !(jitter.is_finite() && *jitter >= 0.0) {
+                    return Err(ConfigError::invalid(format!("{field}.jitter"), jitter, "must be a finite number >= 0 [m]"));
+                }
+                finite3(&format!("{field}.origin"), origin)?;
+                finite3(&format!("{field}.velocity"), velocity)?;
                 let total = counts.iter().map(|&c| c as u64).product::<u64>();
                 if total > MAX_PARTICLES_PER_SOURCE {
-                    return Err(ConfigError::invalid(
-                        format!("{field}.counts"),
-                        format!("{counts:?}"),
-                        format!(
-                            "gives {total} particles, more than {MAX_PARTICLES_PER_SOURCE} (about {} GB); lower the counts",
-                            total * 460 / 1_000_000_000
-                        ),
-                    ));
+                    return Err(too_many(&format!("{field}.counts"), format!("{counts:?}"), total, "lower the counts"));
                 }
                 let mut rng = SplitMix64::new(seed_of(seed));
                 for iz in 0..counts[2] {
@@ -624,6 +674,9 @@ impl ParticleSource {
             }
             ParticleSource::Random { kind, count, radius, lo, hi, seed, velocity } => {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
+                finite3(&format!("{field}.lo"), lo)?;
+                finite3(&format!("{field}.hi"), hi)?;
+                finite3(&format!("{field}.velocity"), velocity)?;
                 radius.check(&format!("{field}.radius"))?;
                 for a in 0..3 {
                     if (hi[a] - lo[a]).is_nan() || hi[a] - lo[a] < 2.0 * radius.max() {
@@ -648,6 +701,7 @@ impl ParticleSource {
             ParticleSource::Region { kind, region, count, solid_fraction, radius, seed, velocity } => {
                 let t = scene.type_index(&format!("{field}.type"), kind)?;
                 region.validate(&format!("{field}.region"))?;
+                finite3(&format!("{field}.velocity"), velocity)?;
                 radius.check(&format!("{field}.radius"))?;
                 let (n, what) = match (count, solid_fraction) {
                     (Some(n), None) => (*n as u64, format!("{field}.count")),
@@ -672,6 +726,68 @@ impl ParticleSource {
     }
 }
 
+/// Checks that the three numbers at `field` are finite.
+fn finite3(field: &str, v: &[f64; 3]) -> Result<(), ConfigError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(field, format!("{v:?}"), "must be three finite numbers"))
+    }
+}
+
+/// Checks that the centres of a particle list are finite and that no two lie at one
+/// place (closer than a thousandth of the radius): such a pair would push apart with
+/// an unbounded force on the first step and the run would stop as if the time step
+/// were too large.
+fn check_distinct(field: &str, positions: &[[f64; 3]], radius: f64) -> Result<(), ConfigError> {
+    let mut cells: std::collections::HashMap<[i64; 3], Vec<usize>> = std::collections::HashMap::new();
+    let cell = |p: &[f64; 3]| p.map(|x| (x / radius).floor() as i64);
+    for (k, p) in positions.iter().enumerate() {
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(ConfigError::invalid(format!("{field}.positions[{k}]"), format!("{p:?}"), "must be three finite numbers [m]"));
+        }
+        let c = cell(p);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    for &j in cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]).into_iter().flatten() {
+                        let q = positions[j];
+                        let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+                        if d < 1e-3 * radius {
+                            return Err(ConfigError::invalid(
+                                format!("{field}.positions[{k}]"),
+                                format!("{p:?}"),
+                                format!(
+                                    "lies at positions[{j}] (centres {d:e} m apart, radius {radius:e} m): two particles at one place; remove one or move it"
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        cells.entry(c).or_default().push(k);
+    }
+    Ok(())
+}
+
+/// Bytes one particle takes in a running simulation, about (457 in the settled bed of
+/// the benchmarks, with its contacts and pair list): for the memory a count would need.
+pub const BYTES_PER_PARTICLE: u64 = 460;
+
+/// The error for a source asking for more than [`MAX_PARTICLES_PER_SOURCE`] particles,
+/// with the memory they would need.
+fn too_many(field: &str, value: impl ToString, n: u64, fix: &str) -> ConfigError {
+    ConfigError::invalid(
+        field,
+        value,
+        format!(
+            "{n} particles need about {:.1} GiB ({BYTES_PER_PARTICLE} bytes each), more than the {MAX_PARTICLES_PER_SOURCE} one source may make; {fix}",
+            (n as f64 * BYTES_PER_PARTICLE as f64) / (1u64 << 30) as f64
+        ),
+    )
+}
+
 /// Random sequential addition of `count` spheres into `region` without overlap
 /// ([`place_random`] from a generator seeded with `seed`). Errors name `field` when
 /// they do not fit.
@@ -684,10 +800,20 @@ fn insert_random(
     fix: &str,
 ) -> Result<Vec<(Vec3, f64)>, ConfigError> {
     if count > MAX_PARTICLES_PER_SOURCE {
+        return Err(too_many(field, count, count, "lower it"));
+    }
+    // Spheres of the smallest radius at the densest random packing (0.64) bound what can
+    // fit: beyond it the draws below would run 200 x count times in vain.
+    let r = radius.min();
+    let needed = count as f64 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    if needed > 0.64 * region.volume() {
         return Err(ConfigError::invalid(
             field,
             count,
-            format!("more than {MAX_PARTICLES_PER_SOURCE} particles from one source; lower it"),
+            format!(
+                "{count} spheres of radius {r:e} m fill {needed:.3e} m^3, more than 0.64 of the region's {:.3e} m^3 (the densest random packing); {fix}",
+                region.volume()
+            ),
         ));
     }
     let placed = place_random(region, count, radius, &mut SplitMix64::new(seed), &[], 200 * count + 1000);
@@ -752,6 +878,27 @@ pub(crate) fn place_random(
         }
     }
     spheres.split_off(first_new)
+}
+
+/// The longest `output.prefix`: frames are `<prefix>_<part>_<NNNNNN>.vtu`, written through
+/// a temporary file with a longer name, and a file name has at most 255 bytes.
+pub const MAX_PREFIX_LEN: usize = 100;
+
+/// Checks `output.prefix` before any file is named after it.
+fn check_prefix(prefix: &str) -> Result<(), ConfigError> {
+    let chars = prefix.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+    if prefix.is_empty() || prefix.starts_with('.') || !chars || prefix.len() > MAX_PREFIX_LEN {
+        let shown: String = prefix.chars().take(40).collect();
+        let shown = if prefix.chars().count() > 40 { format!("{shown:?}... ({} bytes)", prefix.len()) } else { format!("{shown:?}") };
+        return Err(ConfigError::invalid(
+            "output.prefix",
+            shown,
+            format!(
+                "must be a file name of 1 to {MAX_PREFIX_LEN} ASCII letters, digits, `_`, `-` or `.`, not starting with `.` (output.dir says where the files go)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Output settings.

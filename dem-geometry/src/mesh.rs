@@ -146,7 +146,7 @@ impl TriMesh {
         for t in tris {
             let area2 = (t[1] - t[0]).cross(&(t[2] - t[0])).norm();
             let scale = (t[1] - t[0]).norm().max((t[2] - t[0]).norm()).max(f64::MIN_POSITIVE);
-            if area2.is_nan() || area2 <= 1e-12 * scale * scale {
+            if !area2.is_finite() || area2 <= 1e-12 * scale * scale {
                 continue;
             }
             let mut ids = [0u32; 3];
@@ -161,12 +161,51 @@ impl TriMesh {
                 triangles.push(ids);
             }
         }
-        Self::from_indexed(vertices, triangles)
+        Self::indexed(vertices, triangles)
     }
 
-    /// Builds a mesh from vertices [m] and triangles (indices into `vertices`, which
-    /// must be in range).
-    pub fn from_indexed(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
+    /// Builds a mesh from vertices [m] and triangles (indices into `vertices`). An index
+    /// out of range, a non-finite vertex or a degenerate (zero-area) triangle, which
+    /// would have no normal, is an error naming it.
+    ///
+    /// ```
+    /// use dem_geometry::TriMesh;
+    /// use dem_core::Vec3;
+    /// let v = vec![Vec3::zeros(), Vec3::x(), Vec3::y()];
+    /// assert!(TriMesh::from_indexed(v.clone(), vec![[0, 1, 2]]).is_ok());
+    /// assert!(TriMesh::from_indexed(v.clone(), vec![[0, 1, 3]]).unwrap_err().to_string().contains("triangles[0]"));
+    /// assert!(TriMesh::from_indexed(v, vec![[0, 1, 1]]).is_err());
+    /// ```
+    pub fn from_indexed(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Self, GeometryError> {
+        for (k, v) in vertices.iter().enumerate() {
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(GeometryError::invalid(format!("vertices[{k}]"), format!("{:?}", [v.x, v.y, v.z]), "must be finite"));
+            }
+        }
+        for (t, tri) in triangles.iter().enumerate() {
+            if let Some(&i) = tri.iter().find(|&&i| i as usize >= vertices.len()) {
+                return Err(GeometryError::invalid(
+                    format!("triangles[{t}]"),
+                    format!("{tri:?}"),
+                    format!("index {i} is out of range: there are {} vertices (indices from 0)", vertices.len()),
+                ));
+            }
+            let p = tri.map(|i| vertices[i as usize]);
+            let area2 = (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
+            let scale = (p[1] - p[0]).norm().max((p[2] - p[0]).norm());
+            if area2.is_nan() || area2 <= 1e-12 * scale * scale {
+                return Err(GeometryError::invalid(
+                    format!("triangles[{t}]"),
+                    format!("{tri:?}"),
+                    "is degenerate (zero area: repeated or collinear corners) and has no normal; drop it",
+                ));
+            }
+        }
+        Ok(Self::indexed(vertices, triangles))
+    }
+
+    /// [`from_indexed`](Self::from_indexed) for triangles known to be valid.
+    fn indexed(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
         let nv = vertices.len();
         let mut normals = Vec::with_capacity(triangles.len());
         let mut inward = Vec::with_capacity(triangles.len());
@@ -263,7 +302,7 @@ impl TriMesh {
                 t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
             }
         }
-        Self::from_indexed(v, t)
+        Self::indexed(v, t)
     }
 
     /// An open tube (no end caps): axis from `base` along unit `axis`, `radius`,
@@ -287,7 +326,7 @@ impl TriMesh {
                 t.push([id(r, s), id(r + 1, s + 1), id(r + 1, s)]);
             }
         }
-        Self::from_indexed(v, t)
+        Self::indexed(v, t)
     }
 
     /// A closed box from `lo` to `hi` (12 triangles, outward normals).
@@ -302,7 +341,7 @@ impl TriMesh {
             t.push([q[0], q[1], q[2]]);
             t.push([q[0], q[2], q[3]]);
         }
-        Self::from_indexed(v, t)
+        Self::indexed(v, t)
     }
 
     /// Welded vertices [m].
@@ -481,11 +520,21 @@ fn mesh_err(path: &Path, line: usize, message: impl Into<String>) -> GeometryErr
 
 fn parse_f(tok: Option<&str>, path: &Path, line: usize, what: &str) -> Result<f64, GeometryError> {
     let s = tok.ok_or_else(|| mesh_err(path, line, format!("{what}: expected three coordinates")))?;
-    let v: f64 = s.parse().map_err(|_| mesh_err(path, line, format!("{what}: `{s}` is not a number")))?;
+    let v: f64 = s.parse().map_err(|_| mesh_err(path, line, format!("{what}: {} is not a number", shown(s))))?;
     if !v.is_finite() {
-        return Err(mesh_err(path, line, format!("{what}: `{s}` is not finite")));
+        return Err(mesh_err(path, line, format!("{what}: {} is not finite", shown(s))));
     }
     Ok(v)
+}
+
+/// A token of a file for a message: quoted, control characters (NUL ...) escaped, and
+/// cut after 40 characters.
+fn shown(s: &str) -> String {
+    let mut out: String = s.chars().take(40).flat_map(char::escape_debug).collect();
+    if s.chars().count() > 40 {
+        out.push_str("...");
+    }
+    format!("`{out}`")
 }
 
 /// Parses STL, binary or ASCII (binary when the size matches 84 + 50 n bytes).
@@ -507,9 +556,31 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Vec<[Vec3; 3]>, GeometryEr
             }
             return Ok(out);
         }
+        if !bytes.starts_with(b"solid") {
+            return Err(mesh_err(
+                path,
+                0,
+                format!(
+                    "a binary STL (it does not start with `solid`) whose header counts {n} triangles, which take {} bytes, but the file has {}: it is truncated or not an STL; re-export it",
+                    84 + 50 * n as u64,
+                    bytes.len()
+                ),
+            ));
+        }
     }
     let text = std::str::from_utf8(bytes)
-        .map_err(|_| mesh_err(path, 0, "neither a binary STL (size is not 84 + 50 x triangle count) nor ASCII text; re-export the file"))?;
+        .ok()
+        .filter(|t| !t.contains(|c: char| c.is_control() && !c.is_whitespace()))
+        .ok_or_else(|| {
+            mesh_err(
+                path,
+                0,
+                format!(
+                    "neither a binary STL (at least 84 bytes, 84 + 50 x the triangle count; this one has {}) nor ASCII text (it holds bytes that are not text); re-export the file",
+                    bytes.len()
+                ),
+            )
+        })?;
     let mut out = Vec::new();
     let mut cur: Vec<Vec3> = Vec::new();
     let mut in_loop = false;
@@ -538,7 +609,16 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Vec<[Vec3; 3]>, GeometryEr
                 in_loop = false;
             }
             Some("solid") | Some("facet") | Some("endfacet") | Some("endsolid") | None => {}
-            Some(other) => return Err(mesh_err(path, ln, format!("unexpected `{other}` in an ASCII STL"))),
+            Some(other) => {
+                return Err(mesh_err(
+                    path,
+                    ln,
+                    format!(
+                        "unexpected {} in an ASCII STL (known: solid, facet, outer loop, vertex, endloop, endfacet, endsolid)",
+                        shown(other)
+                    ),
+                ));
+            }
         }
     }
     if in_loop {
@@ -567,7 +647,7 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<[Vec3; 3]>, GeometryEr
                 let mut idx = Vec::new();
                 for t in tok {
                     let s = t.split('/').next().unwrap_or("");
-                    let i: i64 = s.parse().map_err(|_| mesh_err(path, ln, format!("face index `{t}` is not an integer")))?;
+                    let i: i64 = s.parse().map_err(|_| mesh_err(path, ln, format!("face index {} is not an integer", shown(t))))?;
                     let k = if i > 0 { i - 1 } else { v.len() as i64 + i };
                     if i == 0 || k < 0 || k >= v.len() as i64 {
                         return Err(mesh_err(path, ln, format!("face index {i} is out of range (1..={} vertices so far)", v.len())));

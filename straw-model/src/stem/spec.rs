@@ -388,6 +388,21 @@ impl StemSpec {
                 return Err(StemError::invalid(format!("presets.{name}"), 0, "give at least 1 axial layer"));
             }
         }
+        // Sites before placing any: a typo in the layer count or the radius must not ask
+        // for gigabytes (about 460 bytes a particle running, and its bonds beside).
+        let sites = self.geometry.axial_layers as u64 * super::rings(self).iter().map(|r| r.count as u64).sum::<u64>();
+        if sites > dem_core::scene::MAX_PARTICLES_PER_SOURCE {
+            return Err(StemError::invalid(
+                "geometry.axial_layers",
+                self.geometry.axial_layers,
+                format!(
+                    "gives up to {sites} particles ({} sites per cross-section), which need about {:.1} GiB, more than the {} a stem may have; use fewer axial layers (a preset such as section-20) or a larger particle_radius",
+                    sites / self.geometry.axial_layers.max(1) as u64,
+                    sites as f64 * dem_core::scene::BYTES_PER_PARTICLE as f64 / (1u64 << 30) as f64,
+                    dem_core::scene::MAX_PARTICLES_PER_SOURCE
+                ),
+            ));
+        }
         Ok(())
     }
 }
