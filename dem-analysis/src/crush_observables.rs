@@ -38,8 +38,8 @@
 //! use dem_analysis::Curve;
 //! use dem_analysis::crush_observables::{CrushObservableConfig, FirstBreak, measure};
 //! // 1000 N/m up to 2 N at 2 mm, a sharp drop to 1 N, then 1000 N/m again to 3 mm.
-//! let x = vec![0.0, 0.001, 0.002, 0.0021, 0.003];
-//! let y = vec![0.0, 1.0, 2.0, 1.0, 1.9];
+//! let x = vec![0.0, 0.0005, 0.001, 0.0015, 0.002, 0.0021, 0.003];
+//! let y = vec![0.0, 0.5, 1.0, 1.5, 2.0, 1.0, 1.9];
 //! let curve = Curve::new(x, y).unwrap();
 //! let breaks = vec![
 //!     FirstBreak { group: "D".into(), displacement: Some(0.0021), broken: 12 },
