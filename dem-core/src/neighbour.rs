@@ -195,6 +195,10 @@ impl NeighbourSearch {
     /// old index `order[k]`). `r_max` is the largest radius.
     pub fn plan(&self, domain: &Domain, pos: &[Vec3], r_max: f64) -> Result<(CellGrid, Vec<u32>), ConfigError> {
         let mut h = 2.0 * r_max + self.reach + self.skin;
+        if !(h.is_finite() && h > 0.0) {
+            // No particles (and no reach): one cell per axis.
+            h = (0..3).map(|a| domain.length(a)).fold(f64::MIN_POSITIVE, f64::max);
+        }
         let mut dims = [1usize; 3];
         loop {
             for (a, dim) in dims.iter_mut().enumerate() {
@@ -211,7 +215,7 @@ impl NeighbourSearch {
                     ));
                 }
             }
-            if dims.iter().product::<usize>() <= MAX_CELLS {
+            if dims.iter().fold(1usize, |n, &d| n.saturating_mul(d)) <= MAX_CELLS {
                 break;
             }
             h *= 1.5;

@@ -653,7 +653,7 @@ impl ParticleSource {
                 }
                 finite3(&format!("{field}.origin"), origin)?;
                 finite3(&format!("{field}.velocity"), velocity)?;
-                let total = counts.iter().map(|&c| c as u64).product::<u64>();
+                let total = counts.iter().fold(1u64, |n, &c| n.saturating_mul(c as u64));
                 if total > MAX_PARTICLES_PER_SOURCE {
                     return Err(too_many(&format!("{field}.counts"), format!("{counts:?}"), total, "lower the counts"));
                 }
