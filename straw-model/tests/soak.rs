@@ -182,7 +182,6 @@ fn kill_and_resume(doc: &Path, dir: &Path, delay: Duration) -> String {
 }
 
 #[test]
-#[ignore = "fails: a kill between checkpoint.ckpt and its runner state checkpoint.json leaves a checkpoint --resume cannot read (Experiment::save, dem-core/src/model/experiment.rs); un-ignore once the pair is written so that the .ckpt appears last"]
 fn straw_run_killed_after_its_first_checkpoint_resumes_byte_identically() {
     let dir = scratch("kill");
     let doc = dir.join("bed.toml");

@@ -305,8 +305,19 @@ impl Experiment {
     fn load_state(&mut self, path: &Path) -> Result<(), RunError> {
         let side = path.with_extension("json");
         let err = |m: String| RunError::Checkpoint { path: side.display().to_string(), message: m };
-        let text = std::fs::read_to_string(&side).map_err(|e| err(format!("cannot read the runner state: {e}")))?;
-        let state: ExperimentState = serde_json::from_str(&text).map_err(|e| err(format!("not a runner state: {e}")))?;
+        let read = |p: &Path| -> Result<ExperimentState, RunError> {
+            let text = std::fs::read_to_string(p).map_err(|e| err(format!("cannot read the runner state: {e}")))?;
+            serde_json::from_str(&text).map_err(|e| err(format!("not a runner state: {e}")))
+        };
+        // A run killed between the two writes of `save` leaves the previous state beside
+        // the checkpoint it belongs to.
+        let state = match read(&side) {
+            Ok(s) if s.step == self.sim.step_count() => s,
+            first => match read(&previous_state_path(path)) {
+                Ok(s) if s.step == self.sim.step_count() => s,
+                _ => first?,
+            },
+        };
         if state.step != self.sim.step_count() {
             return Err(err(format!(
                 "belongs to step {}, the checkpoint to step {}: the pair was not written together",
@@ -327,13 +338,24 @@ impl Experiment {
         Ok(())
     }
 
-    /// Writes a checkpoint and the runner state beside it (each atomically).
+    /// Writes a checkpoint and the runner state beside it (each atomically). The state
+    /// is written first and the one it replaces kept as `<name>.prev.json`, so that a run
+    /// killed between the two writes still leaves a pair that resumes: the old
+    /// checkpoint with the previous state, or the new one with the new state.
     pub fn save(&mut self, path: &Path) -> Result<(), RunError> {
         self.state.step = self.sim.step_count();
-        self.sim.save_checkpoint(path)?;
         let text = serde_json::to_string_pretty(&self.state)
             .map_err(|e| RunError::Checkpoint { path: path.display().to_string(), message: e.to_string() })?;
-        write_atomic(&path.with_extension("json"), text.as_bytes())?;
+        let side = path.with_extension("json");
+        if side.exists() {
+            let prev = previous_state_path(path);
+            std::fs::rename(&side, &prev).map_err(|e| RunError::Checkpoint {
+                path: prev.display().to_string(),
+                message: format!("cannot keep the previous runner state: {e}"),
+            })?;
+        }
+        write_atomic(&side, text.as_bytes())?;
+        self.sim.save_checkpoint(path)?;
         Ok(())
     }
 
@@ -616,4 +638,10 @@ fn unknown_quantity(stage: &str, quantity: &str, sim: &Simulation) -> ConfigErro
         name: quantity.into(),
         known: std::iter::once("stage_time".to_string()).chain(sim.observables()).collect::<Vec<_>>().join(", "),
     }
+}
+
+/// Where [`Experiment::save`] keeps the runner state it replaced: `<name>.prev.json`.
+fn previous_state_path(checkpoint: &Path) -> PathBuf {
+    let stem = checkpoint.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    checkpoint.with_file_name(format!("{stem}.prev.json"))
 }

@@ -92,9 +92,14 @@ impl RunLock {
                         Claim::Overwrite => {
                             for f in earlier_results(dir) {
                                 std::fs::remove_file(&f).map_err(|e| OutputError::io(&f, e))?;
-                                let side = f.with_extension("json");
-                                if f.extension().is_some_and(|e| e == "ckpt") && side.exists() {
-                                    std::fs::remove_file(&side).map_err(|e| OutputError::io(&side, e))?;
+                                if f.extension().is_some_and(|e| e == "ckpt") {
+                                    // The runner state beside it, and the one it replaced.
+                                    let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                                    for side in [f.with_extension("json"), f.with_file_name(format!("{stem}.prev.json"))] {
+                                        if side.exists() {
+                                            std::fs::remove_file(&side).map_err(|e| OutputError::io(&side, e))?;
+                                        }
+                                    }
                                 }
                             }
                         }
