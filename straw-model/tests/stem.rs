@@ -365,7 +365,7 @@ fn full_stem_builds_with_the_analytic_counts() {
     assert_eq!(lines, stem.particles.len() + 1);
 }
 
-/// VTK 9.1 (Debian's python3-vtk9 for /usr/bin/python3) opens what `straw build` writes:
+/// VTK 9.1 or a later 9.x (Debian's python3-vtk9 for /usr/bin/python3) opens what `straw build` writes:
 /// the `.pvd` index, the particles with type and radius, the bonds as lines with group
 /// and type. Without python3-vtk9 the test says so and passes (CI installs it).
 #[test]
@@ -413,5 +413,11 @@ print("version", vtkVersion.GetVTKVersion(), "log", repr(log.GetOutput()))
         "{bond}"
     );
     assert!(f[6].split(',').any(|a| a == "group") && f[6].split(',').any(|a| a == "type"), "{bond}");
-    assert!(text.contains("version 9.1") && text.contains("log ''"), "{text}");
+    // The reader is VTK 9.1 where Debian ships it, 9.2 on newer images (CI's): both must
+    // read the files with an empty error log.
+    let version = lines.iter().find_map(|l| l.strip_prefix("version ")).unwrap_or_else(|| panic!("{text}"));
+    let mut parts = version.split(['.', ' ']).map(|p| p.parse::<u32>().unwrap_or(0));
+    let (major, minor) = (parts.next().unwrap_or(0), parts.next().unwrap_or(0));
+    assert!(major == 9 && minor >= 1, "VTK {version}: the files are checked against VTK 9.1 or a later 9.x");
+    assert!(text.contains("log ''"), "VTK {version} logged warnings or errors reading the stem: {text}");
 }
