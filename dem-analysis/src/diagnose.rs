@@ -25,16 +25,21 @@
 //!    allowed direction cannot produce the residual's direction scores zero. The score
 //!    `z_k = |g_k| / |w'_k|` is the standard score of the chi^2 drop: under noise alone
 //!    it is a standard normal's absolute value. A candidate is **claimed** when `z_k`
-//!    reaches [`DiagnoseOptions::claim_z`] and the unabsorbed residual is beyond noise.
+//!    reaches [`DiagnoseOptions::claim_z`], the unabsorbed residual is beyond noise, its
+//!    own signature is beyond the seed noise (a probe that moved nothing but noise
+//!    points in a random direction, and a large residual has a large projection on any
+//!    direction), and the lower end of its explained fraction's interval (step 5) is
+//!    above zero.
 //!    The explained fraction is the predicted chi^2 drop `2 theta g - theta^2 |w'|^2`
 //!    over `chi2_unabsorbed`.
 //! 5. **Intervals.** A parametric bootstrap over the noise the data carry: the
 //!    measurement (`sigma_m`), the baseline mean (`s / sqrt R`) and every signature (its
 //!    per-seed spread over `sqrt R`) are redrawn; percentile intervals of the parameter
 //!    and of the explained fraction. Ties are called where the top intervals overlap.
-//! 6. **Several effects.** Greedy forward selection over the projected signatures, each
-//!    step a joint least-squares fit of the selected effects, while the next one's drop
-//!    reaches `claim_z^2` and the bounds hold.
+//! 6. **Several effects.** Greedy forward selection over the projected signatures of the
+//!    candidates whose signature is beyond the seed noise, each step a joint
+//!    least-squares fit of the selected effects, while the next one's drop reaches
+//!    `claim_z^2` and the bounds hold.
 //! 7. **Identifiability.** Cosines between signatures (over the measured observables,
 //!    whitened): a candidate nearly collinear with a baseline parameter is *confounded*;
 //!    two nearly collinear candidates *cannot be told apart*. Each warning names the
@@ -653,11 +658,12 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
     }
     let (qa, qb) = ((1.0 - opts.confidence) / 2.0, 1.0 - (1.0 - opts.confidence) / 2.0);
 
-    let mut ranking: Vec<CandidateScore> = Vec::new();
-    for (k, p) in input.candidates.iter().enumerate() {
-        let (m, se, pairs) = &cand_sigs[k];
-        let f = &fits[k];
-        let sig_z = (r_seeds > 1).then(|| {
+    // How far each probe's signature lies beyond the seed noise of its per-seed
+    // differences (chi^2 with dof = observables, as a standard score; none with one seed).
+    let sig_zs: Vec<Option<f64>> = cand_sigs
+        .iter()
+        .map(|(m, se, _)| {
+            (r_seeds > 1).then(|| {
             let c: f64 = used
                 .iter()
                 .map(|&i| {
@@ -670,9 +676,17 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
                     }
                 })
                 .sum();
-            // chi^2 with dof = observables, as a standard score.
-            (c - used.len() as f64) / (2.0 * used.len() as f64).sqrt()
-        });
+                (c - used.len() as f64) / (2.0 * used.len() as f64).sqrt()
+            })
+        })
+        .collect();
+    let signature_beyond_noise = |k: usize| sig_zs[k].is_none_or(|z| z > opts.claim_z);
+
+    let mut ranking: Vec<CandidateScore> = Vec::new();
+    for (k, p) in input.candidates.iter().enumerate() {
+        let (m, _, pairs) = &cand_sigs[k];
+        let f = &fits[k];
+        let sig_z = sig_zs[k];
         let nw = norm2(&wk[k]);
         let after = project_out(&q, &r0.iter().zip(&wk[k]).map(|(r, w)| r - f.step * w).collect::<Vec<_>>());
         let breakdown = observables
@@ -689,11 +703,18 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
         let (mut bv, mut bf) = (boot_value[k].clone(), boot_frac[k].clone());
         let de = design_effect(&input.baseline, &used, &sig_of, &wpk[k], &observables);
         let z = f.z / de.sqrt();
-        let claimed = beyond_noise && z >= opts.claim_z;
         let widen = |(lo, hi): (f64, f64), at: f64, clip: (f64, f64)| {
             ((at - de.sqrt() * (at - lo)).max(clip.0), (at + de.sqrt() * (hi - at)).min(clip.1))
         };
         let frac = if chi2_unabsorbed > 0.0 { f.drop / chi2_unabsorbed } else { 0.0 };
+        let explained_interval = if bf.is_empty() {
+            (f64::NAN, f64::NAN)
+        } else {
+            widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0))
+        };
+        // An interval that reaches zero: the bootstrap finds the drop within the noise.
+        let explains_something = explained_interval.0.is_nan() || explained_interval.0 > 0.0;
+        let claimed = beyond_noise && z >= opts.claim_z && signature_beyond_noise(k) && explains_something;
         let value_after = p.value + f.step;
         ranking.push(CandidateScore {
             name: p.name.clone(),
@@ -708,11 +729,7 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             claimed,
             chi2_drop: f.drop,
             explained_fraction: frac,
-            explained_interval: if bf.is_empty() {
-                (f64::NAN, f64::NAN)
-            } else {
-                widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0))
-            },
+            explained_interval,
             value_after,
             value_interval: if bv.is_empty() {
                 (f64::NAN, f64::NAN)
@@ -811,10 +828,10 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
         if c.signature_z.is_some_and(|z| z <= opts.claim_z) && c.chi2_drop > 0.0 {
             warnings.push(Warning::Note {
                 message: format!(
-                    "{}: the probe of {} {} moved the measured observables by little more than the seed noise (signature z = {:.1}); its score is uncertain (probe larger or run more seeds)",
+                    "{}: the probe of {}{} moved the measured observables by little more than the seed noise (signature z = {:.1}); not claimed (probe larger or run more seeds)",
                     c.name,
                     c.amplitude,
-                    c.units,
+                    if c.units == "1" { String::new() } else { format!(" {}", c.units) },
                     c.signature_z.unwrap_or(0.0)
                 ),
             });
@@ -846,7 +863,7 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             let qs = basis(&j.iter().cloned().chain(chosen.iter().map(|&k| wk[k].clone())).collect::<Vec<_>>());
             let mut best: Option<(usize, Fit)> = None;
             for (k, p) in input.candidates.iter().enumerate() {
-                if chosen.contains(&k) {
+                if chosen.contains(&k) || !signature_beyond_noise(k) {
                     continue;
                 }
                 let (lo, hi) = range(p);
@@ -1317,6 +1334,30 @@ mod tests {
         });
         assert_eq!(along.unwrap()[0].0, "d");
         assert!(d.summary().contains("structured along d"));
+    }
+
+    /// A probe that moved the observables by seed noise only (its runs redraw the noise:
+    /// no common random numbers, no effect) has a signature pointing in a random
+    /// direction; against a residual of 20 sigma its score alone would pass `claim_z`
+    /// (the residual's projection on almost any direction does). It is not claimed,
+    /// and the residual is unexplained.
+    #[test]
+    fn a_probe_within_the_seed_noise_is_never_claimed() {
+        let m = model();
+        let mut inp = input(&m, &[0.0; 4], &[]);
+        let mut rng = Rng(11, None);
+        let plus: Vec<Vec<f64>> = inp.baseline.iter().map(|row| row.iter().map(|v| v + 0.05 * rng.normal()).collect()).collect();
+        inp.candidates = vec![Probe::new("noise-only", "p.noise", "1", 0.0, (-10.0, 10.0), 0.1, plus)];
+        for (o, shift) in inp.observables.iter_mut().zip([2.0, -2.0, 2.0, -2.0]) {
+            let (v, u) = o.measured.unwrap();
+            o.measured = Some((v + shift, u));
+        }
+        let d = diagnose(&inp, &DiagnoseOptions::default()).unwrap();
+        let c = &d.ranking[0];
+        assert!(c.signature_z.unwrap() < 3.0, "{}", d.summary());
+        assert!(c.z >= 3.0, "the test needs a score that alone would pass claim_z:\n{}", d.summary());
+        assert!(!c.claimed, "{}", d.summary());
+        assert!(d.selection.is_empty() && d.unexplained(), "{}", d.summary());
     }
 
     #[test]

@@ -384,12 +384,13 @@ pub fn report(a: &CrushAnalysis, run: &CrushRun, rate: Option<(f64, &CrushAnalys
         None => s.push_str("(`straw crush --check-rate` also runs the crush at half the speed and compares the curves.)\n"),
     }
     s.push_str(&format!(
-        "\n## Run\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| bonds broken / in all | {:.0} / {:.0} |\n| time step | {} s ({}) |\n| steps (this call) | {} |\n| wall time (this call) | {} s |\n| throughput | {} particle-steps/s |\n| threads | {} |\n| model hash | `{}` |\n\n",
+        "\n## Run\n\n| quantity | value |\n|---|---|\n| particles | {} |\n| bonds broken / in all | {:.0} / {:.0} |\n| time step | {} s ({}) |\n| steps (whole run) | {} |\n| steps (this call) | {} |\n| wall time (this call) | {} s |\n| throughput | {} particle-steps/s |\n| threads | {} |\n| model hash | `{}` |\n\n",
         sim.particles().len(),
         sim.observe("bonds.broken").unwrap_or(0.0),
         sim.observe("bonds.broken").unwrap_or(0.0) + sim.observe("bonds.intact").unwrap_or(0.0),
         sig(sim.dt(), 3),
         sim.time_step_limit().reason(),
+        run.summary.run_steps,
         run.summary.steps,
         sig(run.summary.seconds, 2),
         sig(run.summary.particle_steps_per_second, 2),

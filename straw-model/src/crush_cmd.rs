@@ -18,7 +18,7 @@ pub struct CrushOptions {
 
 /// Steps the model's stages will take at most.
 fn planned_steps(model: &Model) -> Result<(u64, f64)> {
-    let sim = model.build().context("the crush model")?;
+    let sim = model.build().map_err(|e| anyhow::anyhow!("scene: {}: {e}", model.file()))?;
     let dt = sim.dt();
     let steps = model.scene().stages.iter().map(|s| s.steps.unwrap_or_else(|| (s.duration.unwrap_or(0.0) / dt).round() as u64)).sum();
     Ok((steps, dt))

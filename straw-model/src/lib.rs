@@ -59,6 +59,13 @@ pub fn registry() -> dem_core::model::ModelRegistry {
     stem::register(&mut r);
     r
 }
+/// The document's experiment; an error in building it names the document
+/// (`scene: FILE: ...`), as its parse errors do.
+pub fn experiment_of(model: dem_core::model::Model) -> anyhow::Result<dem_core::model::Experiment> {
+    let file = model.file().to_string();
+    dem_core::model::Experiment::new(model).map_err(|e| anyhow::anyhow!("scene: {file}: {e}"))
+}
+
 pub mod diagnose;
 pub mod observed;
 pub mod pile;

@@ -533,7 +533,7 @@ fn cli() -> Result<()> {
 
 fn run_model(mut model: Model, out: &Path, resume: bool, from: Option<&Path>) -> Result<()> {
     model.set_value("output.dir", toml::Value::String(out.display().to_string()))?;
-    let mut exp = Experiment::new(model)?;
+    let mut exp = straw_model::experiment_of(model)?;
     let checkpoint = out.join("checkpoint.ckpt");
     if resume {
         exp.resume(&checkpoint)?;

@@ -20,7 +20,7 @@ pub fn pile_model(registry: &ModelRegistry, scene: Option<&Path>, set: &[String]
 /// `straw pile`.
 pub fn run_pile(mut model: Model, out: &Path, resume: bool) -> Result<()> {
     model.set_value("output.dir", toml::Value::String(out.display().to_string()))?;
-    let mut exp = Experiment::new(model)?;
+    let mut exp = straw_model::experiment_of(model)?;
     if resume {
         exp.resume(&out.join("checkpoint.ckpt"))?;
     }

@@ -149,7 +149,9 @@ pub fn write(exp: &Experiment, summary: &ExperimentSummary, out: &Path) -> anyho
     let e = summary.energy;
     let drift = (e.total() - summary.energy_start.total()) / summary.energy_start.total().abs().max(f64::MIN_POSITIVE);
     text.push_str(&format!(
-        "\n| quantity | value |\n|---|---|\n| steps (this call) | {} |\n| simulated time | {} s |\n| time step | {} s ({}) |\n| wall time (this call) | {} s |\n| throughput | {} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {} |\n| threads | {} |\n| model hash | `{}` |\n",
+        "\n| quantity | value |\n|---|---|\n| steps (whole run) | {} |\n| steps (this call{}) | {} |\n| simulated time | {} s |\n| time step | {} s ({}) |\n| wall time (this call) | {} s |\n| throughput | {} particle-steps/s |\n| neighbour-list builds | {} |\n| contacts per particle | {} |\n| threads | {} |\n| model hash | `{}` |\n",
+        summary.run_steps,
+        if summary.run_steps > summary.steps { ", a resume" } else { "" },
         summary.steps,
         sig(sim.time(), 4),
         sig(sim.dt(), 3),
@@ -162,7 +164,7 @@ pub fn write(exp: &Experiment, summary: &ExperimentSummary, out: &Path) -> anyho
         summary.model_hash
     ));
     text.push_str(&format!(
-        "\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{e}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {} of itself over this run: the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n",
+        "\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{e}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {} of itself over the whole run (from its first step, resumes included): the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n",
         sig(drift, 2)
     ));
     if let Some(p) = &summary.pvd {

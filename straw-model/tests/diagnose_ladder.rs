@@ -6,12 +6,16 @@
 //! The rungs (design: `shared/design/diagnosis.md`, "Testing it fairly"):
 //!
 //! - no hidden effect: nothing is claimed;
-//! - hidden JKR cohesion at 0.005 J/m^2, hidden rolling resistance: the true effect ranks
+//! - hidden JKR cohesion at 0.005 and 0.003 J/m^2, hidden rolling resistance: the true effect ranks
 //!   first, the calibrated interval holds the truth, the error after calibration is
 //!   within 1.5 times the noise floor (whitened RMS <= 1.5);
 //! - a confounded pair: a lab that measured the mean stacking angle only (as the study
 //!   did) cannot tell cohesion from friction; the warning fires and names the computed
-//!   observable that would separate them, and measuring it does.
+//!   observable that would separate them, and measuring it does;
+//! - an effect outside the library (the plate tilted, as the grains feel it): the answer
+//!   is "unexplained" and says where the residual lies; the test then declares the effect a
+//!   candidate (the function [`plate_tilt`] below plus one `library.add` line), and the
+//!   loop ranks it first, calibrates it and brings the error to the noise floor.
 //!
 //! The tests on the fixture as it is share one run cache (same model and seed, same
 //! key): the shipped candidates' baseline and probe runs are done once, by the first
@@ -34,7 +38,7 @@ use straw_model::synth::{SynthSettings, synth_pile};
 const ROLLING: &str = "interaction.straw.straw.rolling_friction";
 
 /// Tests that use the shared cache; the last one to finish removes it.
-const CACHE_USERS: usize = 4;
+const CACHE_USERS: usize = 6;
 static FINISHED: AtomicUsize = AtomicUsize::new(0);
 
 fn fixture() -> Model {
@@ -171,6 +175,14 @@ fn hidden_jkr_cohesion_ranks_first_and_calibrates() {
     hidden_library_effect("jkr", &[], &[(straw_model::pile::SURFACE_ENERGY, 0.005)], "jkr");
 }
 
+/// The second magnitude: 0.003 J/m^2, below the probe (above about 0.008 the fixture's
+/// angle stops rising: 30.9 deg at 0.005, 29.6 at 0.012, so a larger truth would test the
+/// fixture's non-monotonic response rather than the loop).
+#[test]
+fn weaker_hidden_jkr_cohesion_ranks_first_and_calibrates() {
+    hidden_library_effect("jkr 0.003", &[], &[(straw_model::pile::SURFACE_ENERGY, 0.003)], "jkr");
+}
+
 /// From rolling friction 0.2 to a hidden 0.45 (from the fixture's 0.35 to 0.45 the
 /// pile changes by less than the seed noise of four seeds: chi2 16.9 over 13 points).
 #[test]
@@ -232,5 +244,58 @@ fn a_confounded_pair_is_flagged_with_the_observable_that_separates_it() {
         .any(|w| matches!(w, Warning::Indistinguishable { a, b, .. } if (a == "jkr" && *b == other) || (b == "jkr" && *a == other)));
     assert!(!still, "measuring {group} does not separate jkr and {other}:\n{}", outcome.summary());
     eprintln!("confounded (jkr and {other}, separated by {by}): {:.0} s", started.elapsed().as_secs_f64());
+    done();
+}
+
+/// The tilt's path: gravity's component along x (the plate tilted about the y axis as
+/// the grains feel it: 9.81 sin 12 deg = 2.04 m/s^2 at 12 degrees).
+const TILT: &str = "gravity.0";
+
+/// A user's new candidate, written where they need it: a tilted plate (a set-up fault no
+/// shipped candidate describes). One parameter with its units, bounds and probe.
+fn plate_tilt() -> Candidate {
+    Candidate::new(
+        "tilt",
+        TILT,
+        "m/s^2",
+        (-3.0, 3.0),
+        1.5,
+        "a tilted plate: gravity's component along the plate (9.81 sin(tilt)); the pile leans downhill, its slices differ",
+    )
+}
+
+/// The user's whole story on an effect outside the library: the lab's plate was tilted
+/// by 12 degrees. No shipped candidate makes a pile lean, so the diagnosis claims none
+/// and answers "unexplained", naming where the residual lies; declared as a candidate
+/// (one function, one line), the tilt ranks first, calibrates, and the error falls to
+/// the noise floor.
+#[test]
+fn an_effect_outside_the_library_is_unexplained_until_it_is_added() {
+    let started = std::time::Instant::now();
+    warm_fixture();
+    let model = fixture();
+    let truth = 9.81 * 12f64.to_radians().sin();
+    let measured = measured(&model, &[(TILT, truth)]);
+    let shipped = CandidateLibrary::shipped();
+    let outcome = diagnose(&model, &measured, &shipped.candidates, "tilt, shipped candidates");
+    let d = outcome.diagnosis.as_ref().unwrap();
+    let summary = outcome.summary();
+    assert!(d.claimed().is_empty(), "a shipped candidate is claimed for a tilted plate:\n{summary}");
+    let along = d.warnings.iter().find_map(|w| match w {
+        Warning::Unexplained { along, .. } => Some(along.clone()),
+        _ => None,
+    });
+    let along = along.unwrap_or_else(|| panic!("the tilt is not called unexplained:\n{summary}"));
+    // Located: the leaning pile spreads downhill past the footprint a level plate gives
+    // and is lower about the tube's axis (the residual lies along the footprint and the
+    // profile; the slices' spread from seed to seed hides the lean's first harmonic).
+    assert!(!along.is_empty(), "the unexplained residual is not located on any observable:\n{summary}");
+    // The user adds the effect: one line.
+    let mut library = CandidateLibrary::shipped();
+    library.add(plate_tilt());
+    let outcome = diagnose(&model, &measured, &library.candidates, "tilt, declared");
+    let d = outcome.diagnosis.as_ref().unwrap();
+    ranks_first_and_calibrates(&model, &measured, d, &outcome.summary(), &plate_tilt(), truth);
+    eprintln!("tilt: {:.0} s", started.elapsed().as_secs_f64());
     done();
 }

@@ -79,6 +79,20 @@ pub struct ExperimentState {
     /// The `[[record]]` series so far.
     #[serde(default)]
     pub records: Vec<Series>,
+    /// Where the whole run began (its first call; a resume keeps it), so that a
+    /// resumed run's summary covers the whole run. Wall-clock time is not kept: the
+    /// state of an interrupted run is byte-identical to an uninterrupted one's.
+    #[serde(default)]
+    pub run_start: Option<RunStart>,
+}
+
+/// Where a whole run began: the step and energy budget of its first call.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunStart {
+    /// The simulation's step when the run began (0, or a branch's fill step).
+    pub step: u64,
+    /// The energy budget then.
+    pub energy: EnergyBudget,
 }
 
 /// What a whole run did.
@@ -88,11 +102,14 @@ pub struct ExperimentSummary {
     pub stages: Vec<StageReport>,
     /// Steps done by this call.
     pub steps: u64,
+    /// Steps of the whole run, over every call (a resumed run counts what ran before).
+    #[serde(default)]
+    pub run_steps: u64,
     /// Wall-clock seconds of this call.
     pub seconds: f64,
     /// Particle-steps per second of this call.
     pub particle_steps_per_second: f64,
-    /// Energy budget at the start and end of this call.
+    /// Energy budget at the start of the whole run (a resumed run's first call).
     pub energy_start: EnergyBudget,
     /// Energy budget at the end.
     pub energy: EnergyBudget,
@@ -396,7 +413,11 @@ impl Experiment {
         let dir = out.dir.as_ref().map(PathBuf::from);
         let started = std::time::Instant::now();
         let first_step = self.sim.step_count();
-        let energy_start = self.sim.energy();
+        let run_start = self
+            .state
+            .run_start
+            .get_or_insert_with(|| RunStart { step: first_step, energy: self.sim.energy() })
+            .clone();
         // The directory is this run's until it returns (crate::output::lock).
         let claim = match (first_step > 0 || self.state.stage > 0, self.overwrite) {
             (true, _) => Claim::Continue,
@@ -486,9 +507,10 @@ impl Experiment {
         Ok(ExperimentSummary {
             stages: self.state.done.clone(),
             steps,
+            run_steps: self.sim.step_count() - run_start.step,
             seconds,
             particle_steps_per_second: steps as f64 * self.sim.particles().len() as f64 / seconds.max(1e-12),
-            energy_start,
+            energy_start: run_start.energy,
             energy: self.sim.energy(),
             pvd: self.sim.pvd_path().map(Path::to_path_buf),
             model_hash: self.model.hash(),

@@ -54,7 +54,7 @@ mod params;
 mod path;
 mod stop;
 
-pub use experiment::{Experiment, ExperimentState, ExperimentSummary, FactoryState, StageReport};
+pub use experiment::{Experiment, ExperimentState, ExperimentSummary, FactoryState, RunStart, StageReport};
 pub use hash::{code_version, fnv1a};
 pub use params::Param;
 pub use path::{get_path, set_path};

@@ -18,6 +18,12 @@
 //! set_path(&mut doc, "interactions.straw.q235.rolling_friction", toml::Value::Float(0.01)).unwrap();
 //! assert_eq!(get_path(&doc, "interaction.straw.q235.rolling_friction").unwrap().as_float(), Some(0.01));
 //! assert!(get_path(&doc, "interaction.straw.glass.static_friction").is_err());
+//! // A table is replaced by a table (another model of a stage), never by a number.
+//! let mut doc: toml::Table = toml::from_str("[contact.default]\ncohesion = { model = \"jkr\", surface_energy = 0.0 }").unwrap();
+//! let sjkr: toml::Table = toml::from_str("model = \"sjkr\"\ncohesion_energy_density = 0.0").unwrap();
+//! set_path(&mut doc, "contact.default.cohesion", toml::Value::Table(sjkr)).unwrap();
+//! assert_eq!(get_path(&doc, "contact.default.cohesion.model").unwrap().as_str(), Some("sjkr"));
+//! assert!(set_path(&mut doc, "contact.default.cohesion", toml::Value::Float(1.0)).is_err());
 //! ```
 
 use crate::error::ConfigError;
@@ -56,8 +62,10 @@ fn set_in_table(t: &mut toml::Table, path: &str, segs: &[&str], k: usize, value:
     let key = canonical_key(t, segs[k]).map(str::to_string);
     if k + 1 == segs.len() {
         let key = key.unwrap_or_else(|| segs[k].to_string());
+        // A table is replaced by a table only (a switched model: `cohesion = { model =
+        // "sjkr", ... }` for a JKR one), an array by an array; never by a number.
         if let Some(old) = t.get(&key)
-            && (old.is_table() || old.is_array() && !value.is_array())
+            && (old.is_table() && !value.is_table() || old.is_array() && !value.is_array())
         {
             return Err(ConfigError::invalid(
                 path,
