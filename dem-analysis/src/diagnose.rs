@@ -28,8 +28,9 @@
 //!    reaches [`DiagnoseOptions::claim_z`], the unabsorbed residual is beyond noise, its
 //!    own signature is beyond the seed noise (a probe that moved nothing but noise
 //!    points in a random direction, and a large residual has a large projection on any
-//!    direction), and the lower end of its explained fraction's interval (step 5) is
-//!    above zero.
+//!    direction). (Requiring the explained interval of step 5 to exclude zero as well was
+//!    tried: it unclaims true effects near `claim_z`, whose one-sided bootstrap fits
+//!    reach zero often.)
 //!    The explained fraction is the predicted chi^2 drop `2 theta g - theta^2 |w'|^2`
 //!    over `chi2_unabsorbed`.
 //! 5. **Intervals.** A parametric bootstrap over the noise the data carry: the
@@ -664,18 +665,18 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
         .iter()
         .map(|(m, se, _)| {
             (r_seeds > 1).then(|| {
-            let c: f64 = used
-                .iter()
-                .map(|&i| {
-                    if se[i] > 0.0 {
-                        (m[i] / se[i]).powi(2)
-                    } else if m[i] != 0.0 {
-                        1e6
-                    } else {
-                        0.0
-                    }
-                })
-                .sum();
+                let c: f64 = used
+                    .iter()
+                    .map(|&i| {
+                        if se[i] > 0.0 {
+                            (m[i] / se[i]).powi(2)
+                        } else if m[i] != 0.0 {
+                            1e6
+                        } else {
+                            0.0
+                        }
+                    })
+                    .sum();
                 (c - used.len() as f64) / (2.0 * used.len() as f64).sqrt()
             })
         })
@@ -707,14 +708,9 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             ((at - de.sqrt() * (at - lo)).max(clip.0), (at + de.sqrt() * (hi - at)).min(clip.1))
         };
         let frac = if chi2_unabsorbed > 0.0 { f.drop / chi2_unabsorbed } else { 0.0 };
-        let explained_interval = if bf.is_empty() {
-            (f64::NAN, f64::NAN)
-        } else {
-            widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0))
-        };
-        // An interval that reaches zero: the bootstrap finds the drop within the noise.
-        let explains_something = explained_interval.0.is_nan() || explained_interval.0 > 0.0;
-        let claimed = beyond_noise && z >= opts.claim_z && signature_beyond_noise(k) && explains_something;
+        let explained_interval =
+            if bf.is_empty() { (f64::NAN, f64::NAN) } else { widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0)) };
+        let claimed = beyond_noise && z >= opts.claim_z && signature_beyond_noise(k);
         let value_after = p.value + f.step;
         ranking.push(CandidateScore {
             name: p.name.clone(),

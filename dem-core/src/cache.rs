@@ -23,6 +23,11 @@
 //!   directly.
 //! - **Merging shards.** [`RunCache::merge_from`] copies the entries another cache
 //!   directory holds and this one lacks (`straw merge`).
+//! - **Failures are results too.** A run that fails the same way every time (unstable,
+//!   a configuration the code refuses) is recorded with [`RunCache::put_failure`] under
+//!   `<key>.failed`, so a repeated diagnosis reports it without running it again;
+//!   an interrupted run or a full disk is not a result and is not recorded. A success
+//!   stored later removes the failure.
 //!
 //! ```
 //! use dem_core::cache::RunCache;
@@ -40,6 +45,12 @@
 //! let merged = cache.merge_from(shard.dir())?;
 //! assert_eq!((merged.copied, merged.present), (1, 0));
 //! assert_eq!(cache.get::<f64>("other-run"), Some(1.5));
+//!
+//! // A run that failed deterministically is kept as its failure.
+//! cache.put_failure("unstable-run", "unstable at step 12: reduce run.dt")?;
+//! assert_eq!(cache.failure("unstable-run").as_deref(), Some("unstable at step 12: reduce run.dt"));
+//! cache.put("unstable-run", &2.0f64)?; // it ran after all (a fixed code version ...)
+//! assert_eq!(cache.failure("unstable-run"), None);
 //! # std::fs::remove_dir_all(&dir).ok();
 //! # Ok::<(), dem_core::cache::CacheError>(())
 //! ```
@@ -246,7 +257,34 @@ impl RunCache {
         Self::check_key(key)?;
         let entry = EntryOut { format: FORMAT, version: FORMAT_VERSION, key, code_version: crate::model::code_version(), value };
         let text = serde_json::to_vec_pretty(&entry).map_err(|e| CacheError::Encode { key: key.to_string(), message: e.to_string() })?;
-        self.write_entry(key, &text)
+        self.write_entry(key, &text)?;
+        if !key.ends_with(".failed") {
+            let _ = std::fs::remove_file(self.path_of(&Self::failure_key(key)));
+        }
+        Ok(())
+    }
+
+    /// The key under which the failure of `key`'s run is kept.
+    fn failure_key(key: &str) -> String {
+        format!("{key}.failed")
+    }
+
+    /// Records that `key`'s run failed with `message`, a failure that running it again
+    /// would repeat (the run is deterministic): an unstable run, a refused configuration.
+    pub fn put_failure(&self, key: &str, message: &str) -> Result<(), CacheError> {
+        Self::check_key(key)?;
+        self.put(&Self::failure_key(key), &message)
+    }
+
+    /// The recorded failure of `key`'s run, if there is one and no result.
+    pub fn failure(&self, key: &str) -> Option<String> {
+        if Self::check_key(key).is_err() || self.contains(key) {
+            return None;
+        }
+        match self.lookup::<String>(&Self::failure_key(key)) {
+            Lookup::Hit(m) => Some(m),
+            _ => None,
+        }
     }
 
     fn write_entry(&self, key: &str, bytes: &[u8]) -> Result<(), CacheError> {

@@ -242,6 +242,9 @@ pub fn compare_model(
         if let Some(hit) = cache.as_ref().and_then(|c| measure.cached(c, &key)) {
             run.cached = true;
             run.run = Some(hit);
+        } else if let Some(failed) = cache.as_ref().and_then(|c| c.failure(&key)) {
+            run.cached = true;
+            run.error = Some(format!("{failed} (failed before: the failure is in the run cache)"));
         } else {
             match measure.run(m) {
                 Ok(r) => {
@@ -252,7 +255,10 @@ pub fn compare_model(
                     }
                     run.run = Some(r);
                 }
-                Err(e) => run.error = Some(e.to_string()),
+                Err(e) => {
+                    crate::observed::keep_failure(cache.as_ref(), &key, &e, note);
+                    run.error = Some(e.to_string())
+                }
             }
         }
         let done = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;

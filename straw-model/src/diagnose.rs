@@ -533,6 +533,11 @@ pub fn run_plan(
             o.cached = true;
             return o;
         }
+        if let Some(failed) = cache.as_ref().and_then(|c| c.failure(&r.key)) {
+            o.error = Some(format!("{failed} (failed before: the failure is in the run cache)"));
+            o.cached = true;
+            return o;
+        }
         if !select(k) {
             o.error = Some("not run here (another shard's)".into());
             return o;
@@ -550,6 +555,7 @@ pub fn run_plan(
             }
             Err(e) => {
                 note(&format!("{} seed {}: failed: {e}", r.what, r.seed));
+                crate::observed::keep_failure(cache.as_ref(), &r.key, &e, note);
                 o.error = Some(e.to_string());
             }
         }

@@ -18,7 +18,7 @@ mod run_report;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use dem_core::model::{Experiment, Model, ModelRegistry};
+use dem_core::model::{Model, ModelRegistry};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 

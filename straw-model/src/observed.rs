@@ -290,6 +290,18 @@ impl<'a> Measure<'a> {
     }
 }
 
+/// Keeps in `cache` the failure of `key`'s run when running it again would repeat it
+/// (unstable, a refused configuration: the runs are deterministic); an interrupted run
+/// or an output error is not kept. `note` gets a line if it cannot be written.
+pub fn keep_failure(cache: Option<&RunCache>, key: &str, e: &RunError, note: &(dyn Fn(&str) + Sync)) {
+    if let Some(c) = cache
+        && matches!(e, RunError::Unstable { .. } | RunError::Config(_))
+        && let Err(w) = c.put_failure(key, &e.to_string())
+    {
+        note(&format!("could not keep the failure of {key} in the run cache: {w}"));
+    }
+}
+
 /// Stores `run` under `key` (the entry holds the experiment's own run type).
 pub fn put(cache: &RunCache, key: &str, run: &Observed) -> Result<(), dem_core::cache::CacheError> {
     match run {

@@ -211,3 +211,26 @@ fn the_shipped_study_measurement_reads() {
     );
     assert_eq!(set.experiments[0].observables.len(), 1);
 }
+
+/// A run that fails deterministically (here a time step far above the stable one, refused
+/// when the run is built) is a result too: its failure is kept in the run cache, and a
+/// second comparison reports it from there without running it again.
+#[test]
+fn a_failed_run_is_kept_in_the_cache_and_not_run_again() {
+    let dir = std::env::temp_dir().join(format!("straw-compare-failed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut model = tiny();
+    model.set("run.dt", 1e-3).unwrap();
+    let measured = MeasurementSet::from_toml_str(MEASURED, "test").unwrap();
+    let settings = CompareSettings { seeds: vec![1, 2], jobs: 2, cache_dir: Some(dir.join("cache")), ..CompareSettings::for_model(&model) };
+    let note = |_: &str| {};
+    let first = compare_pile(&model, &measured, &settings, &note).unwrap_err().to_string();
+    assert!(first.contains("no seed gave") && first.contains("run.dt"), "{first}");
+    assert!(!first.contains("failed before"), "{first}");
+    let cache = dem_core::cache::RunCache::open(dir.join("cache")).unwrap();
+    let failed: Vec<String> = cache.keys().unwrap().into_iter().filter(|k| k.ends_with(".failed")).collect();
+    assert_eq!(failed.len(), 2, "one failure per seed: {failed:?}");
+    let second = compare_pile(&model, &measured, &settings, &note).unwrap_err().to_string();
+    assert_eq!(second.matches("(failed before: the failure is in the run cache)").count(), 2, "{second}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -180,9 +180,12 @@ fn sigint_and_sigterm_stop_at_a_checkpoint_and_the_resumed_run_ends_byte_identic
     // are the straight run's.
     let report = |dir: &Path| std::fs::read_to_string(dir.join("report.md")).unwrap();
     let (ra, rb) = (report(&straight), report(&stopped));
-    let line = |r: &str, start: &str| r.lines().find(|l| l.starts_with(start)).map(str::to_string).unwrap_or_else(|| panic!("no `{start}` in:\n{r}"));
+    let line = |r: &str, start: &str| {
+        r.lines().find(|l| l.starts_with(start)).map(str::to_string).unwrap_or_else(|| panic!("no `{start}` in:\n{r}"))
+    };
     assert_eq!(line(&ra, "| steps (whole run) |"), line(&rb, "| steps (whole run) |"));
     assert!(line(&rb, "| steps (this call, a resume) |") != line(&ra, "| steps (this call) |").replace("this call", "this call, a resume"));
-    let drift = |r: &str| r.split("changed by ").nth(1).and_then(|t| t.split(' ').next()).map(str::to_string).unwrap_or_else(|| panic!("{r}"));
+    let drift =
+        |r: &str| r.split("changed by ").nth(1).and_then(|t| t.split(' ').next()).map(str::to_string).unwrap_or_else(|| panic!("{r}"));
     assert_eq!(drift(&ra), drift(&rb), "the energy drift of the resumed run's report is not the whole run's");
 }

@@ -413,11 +413,7 @@ impl Experiment {
         let dir = out.dir.as_ref().map(PathBuf::from);
         let started = std::time::Instant::now();
         let first_step = self.sim.step_count();
-        let run_start = self
-            .state
-            .run_start
-            .get_or_insert_with(|| RunStart { step: first_step, energy: self.sim.energy() })
-            .clone();
+        let run_start = self.state.run_start.get_or_insert_with(|| RunStart { step: first_step, energy: self.sim.energy() }).clone();
         // The directory is this run's until it returns (crate::output::lock).
         let claim = match (first_step > 0 || self.state.stage > 0, self.overwrite) {
             (true, _) => Claim::Continue,
