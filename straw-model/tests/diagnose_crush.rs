@@ -39,7 +39,10 @@ fn crush_ladder_null_claims_nothing_and_a_hidden_radial_gradient_ranks_first_and
         baseline_params: vec!["bonds.strength_scale".into()],
         // Downwards: no bond breaks in the baseline crush, so stronger bonds change
         // nothing; weaker ones break earlier everywhere (the confounder to beat).
-        probes: vec![("bonds.strength_scale".into(), -0.1)],
+        // The gradient probed by 0.4 (the axis's bonds at 0.6): at the shipped 0.2 its
+        // signature is within the seed noise of three crushes (signature z 0.5), and a
+        // diagnosis claims only an effect whose probe moved the observables beyond it.
+        probes: vec![("bonds.strength_scale".into(), -0.1), ("radial".into(), 0.4)],
         ..DiagnoseSettings::for_model(&model)
     };
     let library = CandidateLibrary::shipped();
