@@ -50,6 +50,10 @@ fn crush_once(mut model: Model, out: &Path, opts: &CrushOptions, label: &str) ->
     });
     bar.finish_and_clear();
     let run = run?;
+    if opts.resume {
+        let from = run.summary.run_steps.saturating_sub(run.summary.steps);
+        println!("resumed from {} at step {from}", out.join("checkpoint.ckpt").display());
+    }
     dem_core::output::write_atomic(&out.join("crush.csv"), run.series.to_csv().as_bytes())?;
     let analysis = crush::analyse(&run.series, &dem_analysis::CurveOptions::default())?;
     crush::write_outputs(&analysis, out)?;

@@ -22,7 +22,9 @@ pub fn run_pile(mut model: Model, out: &Path, resume: bool) -> Result<()> {
     model.set_value("output.dir", toml::Value::String(out.display().to_string()))?;
     let mut exp = straw_model::experiment_of(model)?;
     if resume {
-        exp.resume(&out.join("checkpoint.ckpt"))?;
+        let checkpoint = out.join("checkpoint.ckpt");
+        exp.resume(&checkpoint)?;
+        println!("resumed from {} at step {}", checkpoint.display(), exp.simulation().step_count());
     }
     let sim = exp.simulation();
     let total: u64 = exp.stages().iter().map(|s| s.steps.unwrap_or_else(|| (s.duration.unwrap_or(0.0) / sim.dt()).round() as u64)).sum();

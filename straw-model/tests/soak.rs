@@ -1,8 +1,8 @@
 //! Long runs and interrupted runs (issue 18).
 //!
-//! - `straw run` killed (SIGKILL) after its first checkpoint and started again with
-//!   `--resume` ends with every file byte-identical to a run that was never stopped
-//!   (the default run, a few seconds).
+//! - `straw run`, `straw pile` and `straw crush`, each killed (SIGKILL) after its first
+//!   checkpoint and started again with `--resume`, end with every file byte-identical
+//!   to a run that was never stopped (the default run, about 30 s in all).
 //! - The soak test (`--ignored`): a settled bed for one million steps keeps its energy
 //!   budget balanced and loses no particle, and a kill at a random moment followed by
 //!   `--resume` ends byte-identical to the uninterrupted run:
@@ -123,9 +123,10 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     out
 }
 
-fn straw_run(doc: &Path, out: &Path, resume: bool) -> Command {
+/// `straw ARGS --out OUT --threads 1 [--resume]`.
+fn straw(args: &[&str], out: &Path, resume: bool) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_straw"));
-    c.args(["run", doc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1"]);
+    c.args(args).args(["--out", out.to_str().unwrap(), "--threads", "1"]);
     if resume {
         c.arg("--resume");
     }
@@ -135,19 +136,20 @@ fn straw_run(doc: &Path, out: &Path, resume: bool) -> Command {
 
 fn run_to_end(mut c: Command) {
     let out = c.output().unwrap();
-    assert!(out.status.success(), "straw run failed ({:?}): {}", out.status, String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "straw failed ({:?}): {}", out.status, String::from_utf8_lossy(&out.stderr));
 }
 
-/// Runs `doc` straight through into `dir/straight`, and again into `dir/killed`, killed
-/// with SIGKILL `delay` after its first checkpoint appeared and resumed with
-/// `--resume`; the two output trees must be byte-identical. Returns the step the
-/// resumed run started from.
-fn kill_and_resume(doc: &Path, dir: &Path, delay: Duration) -> String {
+/// Runs `straw ARGS` straight through into `dir/straight`, and again into
+/// `dir/killed`, killed with SIGKILL `delay` after its first checkpoint appeared and
+/// resumed with `--resume`; the two output trees must be byte-identical (the report,
+/// with its wall times, aside) and hold every file of `expect`. Returns the line where
+/// the resumed run says the step it started from.
+fn kill_and_resume(args: &[&str], dir: &Path, delay: Duration, expect: &[&str]) -> String {
     let (straight, killed) = (dir.join("straight"), dir.join("killed"));
     let t = Instant::now();
-    run_to_end(straw_run(doc, &straight, false));
+    run_to_end(straw(args, &straight, false));
     let full = t.elapsed();
-    let mut child = straw_run(doc, &killed, false).spawn().unwrap();
+    let mut child = straw(args, &killed, false).spawn().unwrap();
     let checkpoint = killed.join("checkpoint.ckpt");
     let t = Instant::now();
     while !checkpoint.exists() {
@@ -168,7 +170,7 @@ fn kill_and_resume(doc: &Path, dir: &Path, delay: Duration) -> String {
         use std::os::unix::process::ExitStatusExt;
         assert_eq!(status.signal(), Some(9), "killed by SIGKILL: {status:?}");
     }
-    let resumed = straw_run(doc, &killed, true).stdout(Stdio::piped()).output().unwrap();
+    let resumed = straw(args, &killed, true).stdout(Stdio::piped()).output().unwrap();
     let stdout = String::from_utf8_lossy(&resumed.stdout).into_owned();
     assert!(resumed.status.success(), "the resumed run failed: {}\n{}", stdout, String::from_utf8_lossy(&resumed.stderr));
     let from = stdout.lines().find(|l| l.starts_with("resumed from")).expect("the resumed run says where it started").to_string();
@@ -177,8 +179,17 @@ fn kill_and_resume(doc: &Path, dir: &Path, delay: Duration) -> String {
     for (name, bytes) in &a {
         assert!(bytes == &b[name], "{name} differs between the straight and the killed-and-resumed run ({from})");
     }
-    assert!(a.keys().any(|k| k.ends_with(".vtu")) && a.contains_key("after-rest.ckpt"), "{:?}", a.keys());
+    assert!(a.keys().any(|k| k.ends_with(".vtu")), "no frame written: {:?}", a.keys());
+    for name in expect {
+        assert!(a.contains_key(*name), "{name} not written: {:?}", a.keys());
+    }
+    assert!(!from.contains("at step 0"), "{from}");
     from
+}
+
+/// `straw run DOC`.
+fn run_args(doc: &Path) -> [&str; 2] {
+    ["run", doc.to_str().unwrap()]
 }
 
 #[test]
@@ -188,8 +199,35 @@ fn straw_run_killed_after_its_first_checkpoint_resumes_byte_identically() {
     // 50 free spheres over 25 frozen ones, 30,000 steps in two stages (about 2 s on a
     // quiet core): a checkpoint every 1,000 steps, frames every 5,000.
     std::fs::write(&doc, bed(5, 2, 15_000, 15_000, 5_000, 1_000)).unwrap();
-    let from = kill_and_resume(&doc, &dir, Duration::from_millis(0));
-    assert!(!from.contains("at step 0"), "{from}");
+    kill_and_resume(&run_args(&doc), &dir, Duration::from_millis(0), &["after-rest.ckpt"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A shipped scene, by its path under straw-model/.
+fn shipped(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(name).display().to_string()
+}
+
+#[test]
+fn straw_pile_killed_after_its_first_checkpoint_resumes_byte_identically() {
+    let dir = scratch("kill-pile");
+    // The small pile (1,000 grains, 10-12 s of one core): its fill comes to rest at
+    // step 12,300, so the first checkpoint (13,000) and the kill fall in the lift, with
+    // the tube moving; frames every 10,000 steps.
+    let scene = shipped("scenes/pile-small.toml");
+    let args = ["pile", "--scene", &scene, "--set", "output.checkpoint_every=13000", "--set", "output.every=10000"];
+    kill_and_resume(&args, &dir, Duration::from_millis(0), &["pile.csv", "stacking_angle.csv", "after-lift.ckpt"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn straw_crush_killed_after_its_first_checkpoint_resumes_byte_identically() {
+    let dir = scratch("kill-crush");
+    // Four axial layers of the shipped section crushed by 1.2 mm: a checkpoint every
+    // 500 steps.
+    let args =
+        ["crush", "--set", "stem.axial_layers=4", "--set", "stage.crush.until.0.above=0.0012", "--set", "output.checkpoint_every=500"];
+    kill_and_resume(&args, &dir, Duration::from_millis(0), &["crush.csv", "load-displacement.csv", "breaks.csv"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -237,7 +275,7 @@ fn soak_a_settled_bed_for_a_million_steps() {
     let per_step = t.elapsed().as_secs_f64() / (SOAK_STEPS + 100_000) as f64;
     let delay = Duration::from_secs_f64(per_step * (nanos % SOAK_STEPS) as f64);
     println!("soak: killing {delay:?} after the first checkpoint");
-    let from = kill_and_resume(&doc, &dir, delay);
+    let from = kill_and_resume(&run_args(&doc), &dir, delay, &["after-rest.ckpt"]);
     println!("soak: {from}; every file byte-identical to the uninterrupted run");
     let _ = std::fs::remove_dir_all(&dir);
 }
