@@ -58,7 +58,12 @@ pub fn main(cli: impl FnOnce() -> Result<()>) -> ExitCode {
             ExitCode::from(u8::try_from(128 + reason).unwrap_or(1))
         }
         None => {
-            eprintln!("Error: {e:?}");
+            // The message and its causes, without a backtrace: this is an error of the
+            // input or the run, not of the program (a panic still prints one).
+            eprintln!("Error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("\nCaused by:\n    {cause}");
+            }
             ExitCode::FAILURE
         }
     }
