@@ -135,7 +135,8 @@ impl Part<'_> {
 fn parse_part<T: DeserializeOwned>(text: &str, file: &str, keep: impl Fn(&str) -> bool) -> Result<T, ConfigError> {
     let located = |mut e: toml::de::Error| {
         e.set_input(Some(text));
-        ConfigError::Parse(format!("{file}: {e}"))
+        let at = misnamed_at(text, e.message(), e.span().map_or(0, |s| s.start)).unwrap_or_default();
+        ConfigError::Parse(format!("{file}: {e}{at}"))
     };
     let mut root = toml::de::DeTable::parse(text).map_err(located)?;
     let others: Vec<_> = root.get_ref().keys().filter(|k| !keep(k.get_ref())).cloned().collect();
@@ -143,6 +144,32 @@ fn parse_part<T: DeserializeOwned>(text: &str, file: &str, keep: impl Fn(&str) -
         root.get_mut().remove(&k);
     }
     T::deserialize(toml::de::Deserializer::from(root)).map_err(located)
+}
+
+/// Where an unknown name of a parse error (`unknown variant `X``, `unknown field `X``)
+/// stands in `text`, searched from `from`, when that is not on the line the TOML reader
+/// points at. For a variant inside an inline table it points at the header of the
+/// table that holds it, which may be many lines above the misspelt name.
+fn misnamed_at(text: &str, message: &str, from: usize) -> Option<String> {
+    let name = ["unknown variant `", "unknown field `"]
+        .iter()
+        .find_map(|p| message.split_once(p))
+        .and_then(|(_, rest)| rest.split_once('`'))
+        .map(|(n, _)| n)
+        .filter(|n| !n.is_empty())?;
+    let ident = |c: char| c.is_alphanumeric() || c == '_' || c == '-';
+    let start = text.get(from..)?.match_indices(name).map(|(i, _)| from + i).find(|&i| {
+        let before = text[..i].chars().next_back().is_none_or(|c| !ident(c));
+        let after = text[i + name.len()..].chars().next().is_none_or(|c| !ident(c));
+        before && after
+    })?;
+    let line = text[..start].matches('\n').count() + 1;
+    if line == text[..from.min(text.len())].matches('\n').count() + 1 {
+        return None; // the reader's own pointer is on that line already
+    }
+    let column = start - text[..start].rfind('\n').map_or(0, |n| n + 1) + 1;
+    let content = text.lines().nth(line - 1).unwrap_or("").trim();
+    Some(format!("`{name}` is at line {line}, column {column}: {content}\n"))
 }
 
 /// The effects and sections a model document may use.
