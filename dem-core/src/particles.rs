@@ -84,7 +84,11 @@ impl Particles {
         self.id.is_empty()
     }
 
-    /// Appends a particle of the given density and returns its stable id.
+    /// Appends a particle of the given density and returns its stable id. The radius
+    /// and density must be positive and the vectors finite. The kind is not checked
+    /// here, since the container does not know the scene's types. A simulation takes
+    /// particles only through `Simulation::insert_particles`, which refuses an unknown
+    /// kind, so a bad kind never reaches one.
     pub fn push(&mut self, p: &NewParticle, density: f64) -> Result<ParticleId, ConfigError> {
         let field = format!("particle {}", self.next_id);
         positive(&format!("{field}.radius"), p.radius)?;
