@@ -36,7 +36,11 @@
 //! 5. **Intervals.** A parametric bootstrap over the noise the data carry: the
 //!    measurement (`sigma_m`), the baseline mean (`s / sqrt R`) and every signature (its
 //!    per-seed spread over `sqrt R`) are redrawn; percentile intervals of the parameter
-//!    and of the explained fraction. Ties are called where the top intervals overlap.
+//!    and of the explained fraction, moved so that the replicates' median falls on the
+//!    point estimate (the basic bootstrap's bias correction: a replicate adds noise to
+//!    data that already carry it, which inflates its residual and biases its explained
+//!    fraction low, so plain percentiles could end below their own point). Ties are
+//!    called where the top intervals overlap.
 //! 6. **Several effects.** Greedy forward selection over the projected signatures of the
 //!    candidates whose signature is beyond the seed noise, each step a joint
 //!    least-squares fit of the selected effects, while the next one's drop reaches
@@ -518,6 +522,12 @@ fn fit_one(wp: &[f64], r: &[f64], lo: f64, hi: f64) -> Fit {
     Fit { step, drop, z: if feasible { g.abs() / n2.sqrt() } else { 0.0 }, feasible }
 }
 
+/// The `qa` and `qb` percentiles of `v`, moved by `at` minus its median.
+fn centred_percentiles(v: &mut [f64], at: f64, qa: f64, qb: f64) -> (f64, f64) {
+    let shift = at - percentile(v, 0.5);
+    (percentile(v, qa) + shift, percentile(v, qb) + shift)
+}
+
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -709,7 +719,7 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
         };
         let frac = if chi2_unabsorbed > 0.0 { f.drop / chi2_unabsorbed } else { 0.0 };
         let explained_interval =
-            if bf.is_empty() { (f64::NAN, f64::NAN) } else { widen((percentile(&mut bf, qa), percentile(&mut bf, qb)), frac, (0.0, 1.0)) };
+            if bf.is_empty() { (f64::NAN, f64::NAN) } else { widen(centred_percentiles(&mut bf, frac, qa, qb), frac, (0.0, 1.0)) };
         let claimed = beyond_noise && z >= opts.claim_z && signature_beyond_noise(k);
         let value_after = p.value + f.step;
         ranking.push(CandidateScore {
@@ -730,7 +740,7 @@ pub fn diagnose(input: &DiagnosisInput, opts: &DiagnoseOptions) -> Result<Diagno
             value_interval: if bv.is_empty() {
                 (f64::NAN, f64::NAN)
             } else {
-                widen((percentile(&mut bv, qa), percentile(&mut bv, qb)), value_after, p.bounds)
+                widen(centred_percentiles(&mut bv, value_after, qa, qb), value_after, p.bounds)
             },
             design_effect: de,
             absorbed_fraction: if nw > 0.0 { 1.0 - norm2(&wpk[k]) / nw } else { 0.0 },
@@ -1230,6 +1240,21 @@ mod tests {
         assert!(c.explained_fraction > 0.9);
         assert_eq!(d.selection.len(), 1, "{}", d.summary());
         assert!(!d.unexplained());
+    }
+
+    #[test]
+    fn every_interval_holds_its_own_point_estimate() {
+        // The replicates' explained fractions sit below the point (their residuals
+        // carry the seed noise twice); the centring puts the point inside.
+        let m = model();
+        for truth in [[0.0, 1.2, 0.0, 0.0], [0.4, 0.0, 0.0, 0.3], [0.0; 4]] {
+            let d = diagnose(&input(&m, &truth, &[]), &DiagnoseOptions::default()).unwrap();
+            for c in &d.ranking {
+                let (e, v) = (c.explained_interval, c.value_interval);
+                assert!(e.0 <= c.explained_fraction && c.explained_fraction <= e.1, "{}: explained {:?}\n{}", c.name, e, d.summary());
+                assert!(v.0 <= c.value_after && c.value_after <= v.1, "{}: value {:?}\n{}", c.name, v, d.summary());
+            }
+        }
     }
 
     #[test]
