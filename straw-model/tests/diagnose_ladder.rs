@@ -6,7 +6,8 @@
 //! The rungs (design: `shared/design/diagnosis.md`, "Testing it fairly"):
 //!
 //! - no hidden effect: nothing is claimed;
-//! - hidden JKR cohesion at 0.005 J/m^2, hidden rolling resistance: the true effect ranks
+//! - hidden JKR cohesion at 0.005 and at 0.02 J/m^2 (the second on grains that roll
+//!   more easily, where the pile still answers it), hidden rolling resistance: the true effect ranks
 //!   first, the calibrated interval holds the truth, the error after calibration is
 //!   within 1.5 times the noise floor (whitened RMS <= 1.5);
 //! - a confounded pair: a lab that measured the mean stacking angle only (as the study
@@ -38,7 +39,7 @@ use straw_model::synth::{SynthSettings, synth_pile};
 const ROLLING: &str = "interaction.straw.straw.rolling_friction";
 
 /// Tests that use the shared cache; the last one to finish removes it.
-const CACHE_USERS: usize = 5;
+const CACHE_USERS: usize = 6;
 static FINISHED: AtomicUsize = AtomicUsize::new(0);
 
 fn fixture() -> Model {
@@ -175,13 +176,20 @@ fn hidden_jkr_cohesion_ranks_first_and_calibrates() {
     hidden_library_effect("jkr", &[], &[(straw_model::pile::SURFACE_ENERGY, 0.005)], "jkr");
 }
 
-// No second magnitude of JKR on this fixture: at 0.003 J/m^2 the pile moves by little
-// more than the noise (chi2 37 at 0 against 31 at the truth) and the calibration's
-// objective is jagged enough there to end at 0.012; at 0.008 the fixture's response has
-// turned over (the truth's piles match 0.0034 in the fitted model: chi2 17.5 there
-// against 37 at 0.0084), so the diagnosis claims jkr at 0.0034 [0.0013, 0.0049] and the
-// interval misses the truth. A second magnitude needs a fixture whose angle keeps rising
-// with surface energy (more grains, a wider tube).
+/// JKR at a second magnitude, four times the first: 0.02 J/m^2. On the fixture as it is
+/// (rolling friction 0.35) the pile answers surface energy nearly on or off: the mean
+/// slice angle over 4-6 seeds (`straw pile --scene scenes/pile-diag.toml
+/// --surface-energy G --seed S`) is 25.7 deg at 0, 27.8 at 0.001 and 28.9-31.6 from
+/// 0.0015 to 0.02 J/m^2 with no trend beyond the seed spread of 1.3-2.8 deg, so every
+/// value from about 0.0015 up fits the same piles (a hidden 0.008 was claimed at
+/// 0.0034 [0.0013, 0.0049]). With the grains' rolling friction at 0.1 the pile keeps
+/// answering up to 0.04 J/m^2 (three seeds: silhouette angle 20.8, 22.3, 23.3, 25.8,
+/// 28.1 and 29.7 deg at 0, 0.002, 0.005, 0.01, 0.02 and 0.04; footprint 15.1 -> 14.1
+/// mm), so this rung sets it there, in the fitted model and the truth alike.
+#[test]
+fn hidden_jkr_cohesion_at_a_second_magnitude_ranks_first_and_calibrates() {
+    hidden_library_effect("jkr at 0.02", &[(ROLLING, 0.1)], &[(straw_model::pile::SURFACE_ENERGY, 0.02)], "jkr");
+}
 
 /// From rolling friction 0.2 to a hidden 0.45 (from the fixture's 0.35 to 0.45 the
 /// pile changes by less than the seed noise of four seeds: chi2 16.9 over 13 points).
