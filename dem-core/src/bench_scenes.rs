@@ -188,3 +188,42 @@ pub fn time_steps(sim: &mut crate::Simulation, steps: u64, chunk: u64) -> Result
     chunks.sort_by(f64::total_cmp);
     Ok((chunks[0], chunks[chunks.len() / 2]))
 }
+
+/// The machine a benchmark figure was measured on, printed beside every figure: the
+/// CPU's model name (from `/proc/cpuinfo` where there is one), the logical cores this
+/// process may use, and the instruction set the contact kernel runs on (AVX-512, AVX2
+/// or portable: picked at run time, capped by `DEM_SIMD`).
+///
+/// ```
+/// let host = dem_core::bench_scenes::host();
+/// assert!(host.contains("logical cores") && host.contains("kernel"));
+/// ```
+pub fn host() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    // The first processor's value of a field (virtual machines often name no model, so
+    // the family, model number and cache size are kept beside the name).
+    let field = |name: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    };
+    let mut cpu = field("model name").unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    if let (Some(family), Some(model)) = (field("cpu family"), field("model")) {
+        cpu += &format!(" (family {family} model {model}");
+        if let Some(cache) = field("cache size") {
+            cpu += &format!(", cache {cache}");
+        }
+        cpu += ")";
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    #[cfg(target_arch = "x86_64")]
+    let kernel = match crate::contact::batch::simd_level() {
+        crate::contact::batch::SimdLevel::Avx512 => "AVX-512",
+        crate::contact::batch::SimdLevel::Avx2 => "AVX2",
+        crate::contact::batch::SimdLevel::Portable => "portable",
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let kernel = "portable";
+    format!("{cpu}, {cores} logical cores, kernel {kernel}")
+}

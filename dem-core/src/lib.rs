@@ -62,6 +62,7 @@ mod integrate;
 pub mod jobs;
 pub mod material;
 pub mod math;
+pub mod memory;
 pub mod model;
 pub mod neighbour;
 pub mod output;

@@ -39,10 +39,16 @@ pub fn liggghts_bed(nx: u32, nz: u32, dt: f64, threads: usize) -> Simulation {
 /// `cache_dir`; later calls load it. The simulation returned runs at dt = 2e-6 s on
 /// `threads` threads, as the timed part of the deck.
 pub fn liggghts_bed_settled(cache_dir: &std::path::Path, threads: usize) -> Simulation {
-    let mut sim = liggghts_bed(27, 28, 1e-5, threads);
-    let cache = cache_dir.join("liggghts_bed_walls_27x27x28.json");
+    liggghts_bed_settled_sized(cache_dir, 27, 28, threads)
+}
+
+/// [`liggghts_bed_settled`] for a bed of `nx` x `nx` x `nz` spheres (the deck's `NX` and
+/// `NZ`; 54 x 54 x 28 is its 4x larger bed), cached per size.
+pub fn liggghts_bed_settled_sized(cache_dir: &std::path::Path, nx: u32, nz: u32, threads: usize) -> Simulation {
+    let mut sim = liggghts_bed(nx, nz, 1e-5, threads);
+    let cache = cache_dir.join(format!("liggghts_bed_walls_{nx}x{nx}x{nz}.json"));
     if sim.restore_checkpoint(&cache).is_err() {
-        eprintln!("settling the 20k bed between planes once (30,000 steps); cached in {}", cache.display());
+        eprintln!("settling the {nx} x {nx} x {nz} bed between planes once (30,000 steps); cached in {}", cache.display());
         sim.run_steps(30_000).expect("the bed settles");
         std::fs::create_dir_all(cache_dir).expect("cache dir");
         sim.save_checkpoint(&cache).expect("cache the settled bed");

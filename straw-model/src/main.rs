@@ -359,6 +359,7 @@ fn registry() -> ModelRegistry {
 }
 
 fn main() -> std::process::ExitCode {
+    dem_core::memory::return_freed_arrays_to_the_system();
     interrupt::main(cli)
 }
 
