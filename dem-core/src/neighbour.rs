@@ -234,12 +234,16 @@ impl NeighbourSearch {
         for c in 0..ncell {
             start[c + 1] += start[c];
         }
-        let mut fill = start.clone();
+        // Counting sort, with `start` as the fill cursor (no copy of the grid-sized
+        // array: in a mostly empty domain it is the build's largest allocation). After
+        // the fill, `start[c]` holds cell c's end, which is cell c + 1's start.
         let mut order = vec![0u32; pos.len()];
         for (i, &c) in cell.iter().enumerate() {
-            order[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+            order[start[c as usize] as usize] = i as u32;
+            start[c as usize] += 1;
         }
+        start.copy_within(0..ncell, 1);
+        start[0] = 0;
         // Canonical order inside each cell: by position, so input order cannot matter.
         for c in 0..ncell {
             let s = &mut order[start[c] as usize..start[c + 1] as usize];
