@@ -9,6 +9,9 @@
 //! with the threshold held at glibc's default of 128 kB it stays at 16.8 MB, at the
 //! same speed (137 against 139 ns per particle-step, one run each). Measured with
 //! `cargo run --release -p dem-geometry --example liggghts_bed_run -- 1 0 3000`.
+//! The price is a fresh mapping, and its page faults, for every large block allocated
+//! again: on the LIGGGHTS pile set-up (a cell grid of 254k cells rebuilt 2,600 times)
+//! 4.8 s of system time in a 168 s run, before the list build stopped copying its grid.
 
 /// Holds glibc's mapping threshold at 128 kB, so that freed large arrays go back to the
 /// system (see the module documentation). Call it once, first thing in a program's
