@@ -9,7 +9,7 @@ use crate::walls::ShapeSpec;
 use crate::walls::{Walls, WallsSpec};
 use crate::{GeometryError, Motion};
 use dem_core::contact::ParamInfo;
-use dem_core::model::{ModelRegistry, Param, Part, Section, SectionInfo, param};
+use dem_core::model::{ModelRegistry, Param, Part, Section, SectionInfo, law_params, param};
 use dem_core::{ConfigError, EffectRegistry, Scene, Simulation};
 
 /// The walls section (`[[wall]]`, `[load_cells]`).
@@ -79,6 +79,9 @@ impl Section for WallsSection {
                 }
                 Motion::Rotation { rate, .. } => params.push(param(at("rotation.rate"), *rate, RATE)),
                 Motion::Fixed | Motion::Schedule { .. } => {}
+            }
+            if let Some(law) = &w.contact {
+                law_params(law, &format!("wall.{}.contact", w.name), part.effects(), &mut params);
             }
         }
         for p in &params {

@@ -308,6 +308,12 @@ mod tests {
         let mut sticky = m.clone();
         sticky.set(SURFACE_ENERGY, 0.9).unwrap();
         assert_ne!(sticky.hash(), m.hash());
+        // The sweep moves the grains' surface energy, not the tube's: the tube holds a
+        // law of its own, listed by path and settable like any other.
+        let tube = "wall.tube.contact.cohesion.surface_energy";
+        assert_eq!((sticky.get(tube).unwrap(), m.params().iter().filter(|p| p.path == tube).count()), (0.0, 1));
+        sticky.set(tube, 0.05).unwrap();
+        assert_eq!(sticky.get(tube).unwrap(), 0.05);
         // The slices measure about the tube's axis, from the plate.
         let c = stacking_config(&m);
         assert_eq!(c.slices.axis, Some([0.0, 0.0]));

@@ -56,7 +56,7 @@ mod stop;
 
 pub use experiment::{Experiment, ExperimentState, ExperimentSummary, FactoryState, RunStart, StageReport};
 pub use hash::{code_version, fnv1a};
-pub use params::Param;
+pub use params::{Param, law_params};
 pub use path::{get_path, set_path};
 pub use stop::StopFlag;
 
@@ -105,6 +105,7 @@ pub struct Part<'a> {
     keys: &'static [&'static str],
     file: &'a str,
     base_dir: &'a Path,
+    effects: &'a EffectRegistry,
 }
 
 impl Part<'_> {
@@ -127,6 +128,12 @@ impl Part<'_> {
     /// The document's name (file path), for messages.
     pub fn file(&self) -> &str {
         self.file
+    }
+
+    /// The contact effects the model knows: for a section that holds contact laws of
+    /// its own (a wall's), to list their parameters ([`law_params`]).
+    pub fn effects(&self) -> &EffectRegistry {
+        self.effects
     }
 }
 
@@ -259,7 +266,7 @@ impl Model {
         // What the sections generate, under the document.
         let mut generated: Option<toml::Table> = None;
         for s in registry.sections() {
-            let part = Part { text, keys: s.keys(), file, base_dir };
+            let part = Part { text, keys: s.keys(), file, base_dir, effects: &registry.effects };
             if part.is_present()
                 && let Some(fragment) = s.expand(&part)?
             {
@@ -285,7 +292,7 @@ impl Model {
         scene.validate_stages()?;
         let mut sections = Vec::new();
         for (k, s) in registry.sections.iter().enumerate() {
-            let part = Part { text, keys: s.keys(), file, base_dir };
+            let part = Part { text, keys: s.keys(), file, base_dir, effects: &registry.effects };
             if part.is_present() {
                 sections.push((k, s.check(&part, &scene)?));
             }
@@ -470,7 +477,7 @@ impl Model {
         let text = self.expanded_toml();
         for (k, _) in &self.sections {
             let s = &self.registry.sections[*k];
-            let part = Part { text: &text, keys: s.keys(), file: &self.file, base_dir: &self.base_dir };
+            let part = Part { text: &text, keys: s.keys(), file: &self.file, base_dir: &self.base_dir, effects: &self.registry.effects };
             s.build(&part, &mut sim, &self.registry.effects)?;
         }
         Ok(sim)

@@ -73,8 +73,10 @@ pub(super) fn scene_params(scene: &Scene, effects: &EffectRegistry) -> Vec<Param
     out
 }
 
-/// The numeric parameters an effect of `law` holds in its own table.
-fn law_params(law: &LawSpec, prefix: &str, effects: &EffectRegistry, out: &mut Vec<Param>) {
+/// The numeric parameters the effects of `law` hold in their own tables, as paths
+/// under `prefix` (`contact.default` gives `contact.default.cohesion.surface_energy`):
+/// for a section whose parts carry a law of their own, as a wall does.
+pub fn law_params(law: &LawSpec, prefix: &str, effects: &EffectRegistry, out: &mut Vec<Param>) {
     for stage in crate::contact::Stage::ALL {
         let Some(spec) = law.stage(stage) else { continue };
         let Some(info) = effects.get(&spec.model) else { continue };
