@@ -180,6 +180,149 @@ pub fn detect(radial: &[f64], height: &[f64], min_points: usize, edge_margin: f6
     })
 }
 
+/// A flank read by height: the outer edge of the pile's side at each height, fitted as
+/// `radius = a + b height`. Used where the flank is steep: a standing column's side is
+/// a vertical line, which a profile of heights by radius cannot hold (its points pile
+/// up in one or two radial bins), but a profile of radii by height samples evenly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideFlank {
+    /// The straight line `radius = intercept + slope * (height above base)`.
+    pub line: LineFit,
+    /// Indices of the side-profile samples that entered the fit (ascending).
+    pub fit_indices: Vec<usize>,
+    /// Flank angle from the horizontal \[degrees\]: 90 for a vertical side, above 90 for
+    /// an overhang.
+    pub angle_deg: f64,
+    /// Standard error of the angle \[degrees\].
+    pub angle_std_error_deg: f64,
+    /// Where the line reaches the top level \[m\].
+    pub top_radius: f64,
+    /// Top level above the base \[m\].
+    pub top_height: f64,
+    /// Where the line reaches the toe level \[m\].
+    pub toe_radius: f64,
+    /// Toe level above the base \[m\].
+    pub toe_height: f64,
+}
+
+impl SideFlank {
+    /// The same line written `height above base = a + b radius`, as
+    /// [`FlankDetection::line`] is; a vertical side is given the slope -1e9.
+    pub fn as_height_line(&self) -> LineFit {
+        let b = self.line.slope;
+        let b = if b.abs() < 1e-9 { -1e-9 } else { b };
+        LineFit { slope: 1.0 / b, intercept: -self.line.intercept / b, ..self.line }
+    }
+}
+
+/// The outer edge of a pile's side at heights `k * spacing` (ascending): for each disc
+/// `(along, height, radius)` of a slice or an image half, the farthest point
+/// `along + sqrt(r^2 - (h - height)^2)` at each sample height `h` it covers. Samples
+/// no disc covers are left out.
+pub fn side_profile(discs: impl IntoIterator<Item = (f64, f64, f64)>, spacing: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut best: std::collections::BTreeMap<i64, f64> = Default::default();
+    for (along, z, r) in discs {
+        let first = ((z - r) / spacing).ceil() as i64;
+        let last = ((z + r) / spacing).floor() as i64;
+        for k in first..=last {
+            let d = k as f64 * spacing - z;
+            if d.abs() < r {
+                let e = along + (r * r - d * d).sqrt();
+                let v = best.entry(k).or_insert(f64::NEG_INFINITY);
+                *v = v.max(e);
+            }
+        }
+    }
+    best.into_iter().map(|(k, e)| (k as f64 * spacing, e)).unzip()
+}
+
+/// Fits the side profile (`height` ascending, above the base; `outer` the edge there)
+/// between `toe + margin` and `top - margin`: the flank of a steep pile between the toe
+/// and the shoulder, the rounded rim and foot left out as [`detect`] leaves them out.
+/// When the margins would leave fewer than `min_points` samples they are dropped.
+pub fn by_height(height: &[f64], outer: &[f64], toe: f64, top: f64, margin: f64, min_points: usize) -> Result<SideFlank, NoFlank> {
+    let min_points = min_points.max(2);
+    let window = |m: f64| -> Vec<usize> { (0..height.len()).filter(|&i| height[i] >= toe + m && height[i] <= top - m).collect() };
+    let inner = window(margin.max(0.0));
+    let fit_indices = if inner.len() >= min_points { inner } else { window(0.0) };
+    if fit_indices.len() < min_points {
+        return Err(NoFlank(format!(
+            "{} side-profile sample(s) between the toe ({toe:.4} m) and the top ({top:.4} m); at least {min_points} needed",
+            fit_indices.len()
+        )));
+    }
+    let xs: Vec<f64> = fit_indices.iter().map(|&i| height[i]).collect();
+    let ys: Vec<f64> = fit_indices.iter().map(|&i| outer[i]).collect();
+    let line = fit_line(&xs, &ys).map_err(|e| NoFlank(e.to_string()))?;
+    // dr/dh = b: the side rises at atan(1 / -b) from the horizontal, 90 degrees at b = 0.
+    let angle = 1f64.atan2(-line.slope);
+    Ok(SideFlank {
+        line,
+        angle_deg: angle.to_degrees(),
+        angle_std_error_deg: (line.slope_std_error / (1.0 + line.slope * line.slope)).to_degrees(),
+        top_radius: (line.intercept + line.slope * top).max(0.0),
+        top_height: top,
+        toe_radius: line.intercept + line.slope * toe,
+        toe_height: toe,
+        fit_indices,
+    })
+}
+
+/// Refuses a reading by radius whose flank falls less than half of `height` (the pile's
+/// highest point above the base): on a standing column's flat top the three-piece fit
+/// finds a "flank" of a few degrees in the plateau's noise (2.9 degrees on the study's
+/// pile at 0.9 J/m^2), while the side, a drop of the whole height, lies in one bin.
+pub fn spanning(d: Result<FlankDetection, NoFlank>, height: f64) -> Result<FlankDetection, NoFlank> {
+    let d = d?;
+    let drop = d.top_height - d.toe_height;
+    if drop < 0.5 * height {
+        return Err(NoFlank(format!(
+            "the flank found falls {:.4} m (from {:.4} to {:.4} m), less than half the pile's height {height:.4} m",
+            drop, d.top_height, d.toe_height
+        )));
+    }
+    Ok(d)
+}
+
+/// The level of a column's top, for the reading by height where the reading by radius
+/// found no flank (a standing side leaves a profile that is all top): the median of the
+/// profile's heights above `toe`, so that a clump on the cap or a stray sphere does not
+/// raise it (the highest point would take the clump's side into the flank). The highest
+/// height when none lies above the toe.
+pub fn top_level(heights: &[f64], toe: f64) -> f64 {
+    let mut above: Vec<f64> = heights.iter().copied().filter(|&h| h > toe).collect();
+    if above.is_empty() {
+        return heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    }
+    above.sort_by(f64::total_cmp);
+    let n = above.len();
+    if n % 2 == 1 { above[n / 2] } else { 0.5 * (above[n / 2 - 1] + above[n / 2]) }
+}
+
+/// The reading of a flank that was used.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Flank {
+    /// Heights by radius ([`detect`]).
+    ByRadius(FlankDetection),
+    /// Radii by height ([`by_height`]).
+    ByHeight(SideFlank),
+}
+
+/// Picks the reading: by radius (the study's contour fit) unless the reading by height
+/// holds more than twice its samples along the flank, that is where the side rises more
+/// than twice as far as it runs (above about 63 degrees: each reading samples the flank
+/// once a bin width, along its run or along its rise), so that the samples by radius
+/// crowd into a few bins. One that failed yields to the other; both failing is an
+/// error with both reasons.
+pub fn choose(by_radius: Result<FlankDetection, NoFlank>, by_height: Result<SideFlank, NoFlank>) -> Result<Flank, NoFlank> {
+    match (by_radius, by_height) {
+        (Ok(r), Ok(h)) if h.fit_indices.len() > 2 * r.fit_indices.len() => Ok(Flank::ByHeight(h)),
+        (Ok(r), _) => Ok(Flank::ByRadius(r)),
+        (Err(_), Ok(h)) => Ok(Flank::ByHeight(h)),
+        (Err(r), Err(h)) => Err(NoFlank(format!("{}; read by height: {}", r.0, h.0))),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,6 +352,63 @@ mod tests {
         let d = detect(&r, &h, 6, 5f64.sqrt()).unwrap();
         assert!(!d.margin_applied);
         assert_eq!(d.fit_indices, (8..=16).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_vertical_side_reads_ninety_degrees_by_height() {
+        // Discs of radius 1 centred at along = 4 every 0.5 up to height 20: the side is the
+        // vertical line along = 5. By radius there is no flank; by height, 90 degrees.
+        let discs: Vec<(f64, f64, f64)> = (0..=40).map(|k| (4.0, 0.5 * k as f64, 1.0)).collect();
+        let (h, e) = side_profile(discs.iter().copied(), 0.5);
+        // Within the stack the edge is at 5; beyond its ends a cap's edge curves in.
+        let inside: Vec<f64> = h.iter().zip(&e).filter(|(z, _)| (0.0..=20.0).contains(*z)).map(|(_, x)| *x).collect();
+        assert!(inside.len() == 41 && inside.iter().all(|&x| (x - 5.0).abs() < 1e-12));
+        assert!((e[0] - (4.0 + 0.75f64.sqrt())).abs() < 1e-12);
+        let side = by_height(&h, &e, 1.0, 20.0, 1.0, 5).unwrap();
+        assert!((side.angle_deg - 90.0).abs() < 1e-9, "{}", side.angle_deg);
+        assert!((side.top_radius - 5.0).abs() < 1e-9 && (side.top_height - 20.0).abs() < 1e-12);
+        assert!(side.as_height_line().slope.is_finite());
+        // A side leaning in at 60 degrees: radius = 10 - h / tan(60).
+        let t = 60f64.to_radians().tan();
+        let h: Vec<f64> = (0..30).map(|k| 0.5 * k as f64).collect();
+        let e: Vec<f64> = h.iter().map(|z| 10.0 - z / t).collect();
+        let side = by_height(&h, &e, 0.0, 14.5, 0.0, 5).unwrap();
+        assert!((side.angle_deg - 60.0).abs() < 1e-9);
+        let line = side.as_height_line();
+        assert!((line.slope + t).abs() < 1e-9 && (line.intercept - 10.0 * t).abs() < 1e-9);
+        // A top of eight points at 20 with a clump of three at 26 on it: the level is 20.
+        let top = [1.0, 20.0, 20.1, 19.9, 26.0, 26.0, 20.0, 26.0, 20.2, 19.8, 20.0];
+        assert!((top_level(&top, 2.0) - 20.05).abs() < 1e-12);
+        assert_eq!(top_level(&[0.5, 1.0], 2.0), 1.0);
+        // Too short a side is refused, naming the window.
+        assert!(by_height(&h[..3], &e[..3], 0.0, 1.0, 0.0, 5).unwrap_err().0.contains("at least 5"));
+    }
+
+    #[test]
+    fn the_reading_by_height_wins_on_a_side_twice_as_high_as_wide() {
+        let (r, h) = frustum();
+        let radial = detect(&r, &h, 3, 0.0).unwrap();
+        let n = radial.fit_indices.len();
+        let side = |k: usize| SideFlank {
+            fit_indices: (0..k).collect(),
+            ..by_height(&[0.0, 1.0, 2.0], &[3.0, 2.0, 1.0], 0.0, 2.0, 0.0, 2).unwrap()
+        };
+        assert!(matches!(choose(Ok(radial.clone()), Ok(side(2 * n))), Ok(Flank::ByRadius(_))));
+        assert!(matches!(choose(Ok(radial), Ok(side(2 * n + 1))), Ok(Flank::ByHeight(_))));
+        assert!(matches!(choose(Err(NoFlank("flat".into())), Ok(side(2))), Ok(Flank::ByHeight(_))));
+        let both = choose(Err(NoFlank("flat".into())), Err(NoFlank("short".into()))).unwrap_err();
+        assert_eq!(both.0, "flat; read by height: short");
+    }
+
+    #[test]
+    fn a_flank_in_the_noise_of_a_plateau_is_refused() {
+        // The frustum falls 8 of its 10: it spans the pile. A plateau at 10 with a dip of
+        // 0.2 does not.
+        let (r, h) = frustum();
+        assert!(spanning(detect(&r, &h, 3, 0.0), 10.0).is_ok());
+        let flat: Vec<f64> = r.iter().map(|&x| if x < 6.0 { 10.0 } else { 9.8 }).collect();
+        let e = spanning(detect(&r, &flat, 3, 0.0), 10.0).unwrap_err();
+        assert!(e.0.contains("less than half"), "{}", e.0);
     }
 
     #[test]

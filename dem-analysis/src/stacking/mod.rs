@@ -15,8 +15,10 @@
 //!
 //! 1. **Axis and base.** The pile axis is given (`axis`) or found from the data
 //!    ([`AxisRule::TopArea`], default: the area centroid of the top of the height map,
-//!    [`Pile::find_axis_top_area`]; [`AxisRule::CrestParticles`] is the older particle
-//!    centroid near the crest); the base is given or taken as the lowest particle bottom.
+//!    [`Pile::find_axis_top_area`]; [`AxisRule::Volume`] the volume centroid above the
+//!    toe, for cohesive plugs with an uneven top; [`AxisRule::CrestParticles`] the older
+//!    particle centroid near the crest); the base is given or taken as the lowest
+//!    particle bottom.
 //! 2. **Slices** ([`slices`]): the particles whose centres lie in a vertical half-band of
 //!    set thickness starting at the axis, at each azimuth (default 0, 60, ..., 300).
 //! 3. **Contour** ([`contour`]): per radial bin the highest point of the slice's particle
@@ -28,7 +30,12 @@
 //!    top, straight flank, horizontal toe) with the breakpoints searched exhaustively, then
 //!    trimmed by an edge margin at both ends ([`flank`] has the details). It follows the
 //!    flank on low heaps, cones, flat-topped cohesive piles and steep columns alike and
-//!    reports the top's radius and height. The older windows stay available: a fixed
+//!    reports the top's radius and height. A side that rises more than twice as far as
+//!    it runs (above about 63 degrees, up to a standing column's 90) is read the other
+//!    way round ([`flank::choose`]): the outer edge of a band twice the slice's width at
+//!    each height, fitted as `radius = a + b * height` between the toe and the top
+//!    ([`flank::by_height`], `side_fit` in the result), since by radius such a side falls
+//!    into one or two bins. The silhouettes do the same with the outline's outer edge. The older windows stay available: a fixed
 //!    fraction of the toe radius ([`FlankWindow::Radius`], the former default, which on a
 //!    flat-topped pile fits mostly the top and reads far low: 13.9 instead of 30 degrees
 //!    on the test frustum) or of the crest height ([`FlankWindow::Height`]); there the toe
@@ -140,10 +147,17 @@ impl Default for FlankWindow {
 #[serde(rename_all = "snake_case")]
 pub enum AxisRule {
     /// Area centroid of the top of the pile's height map ([`Pile::find_axis_top_area`]):
-    /// each column of the surface counts once, however many particles it holds (the
-    /// default).
+    /// each column of the surface near the highest top counts once, however many
+    /// particles it holds (the default: it lands on the apex of a cone however uneven
+    /// its flanks).
     #[default]
     TopArea,
+    /// Volume centroid of the pile's height map above the toe
+    /// ([`Pile::find_axis_volume`]): every column of the surface, weighed by its height
+    /// above the toe height. For a cohesive plug with an uneven top, where the top band
+    /// holds only a clump; on a cone with uneven flanks it moves toward the shallow side
+    /// (on a 30 +- 10 degree cone far enough to read a slice 4 degrees off).
+    Volume,
     /// Centroid of the particles near the crest ([`Pile::find_axis`], the older rule).
     CrestParticles,
 }
@@ -232,6 +246,11 @@ pub struct SliceResult {
     pub angle_std_error_deg: f64,
     /// The fitted line `height = intercept + slope * radius`.
     pub fit: LineFit,
+    /// Where the flank was read by height (a steep side, see [`flank::choose`]): the line
+    /// `radius = intercept + slope * (height above base)` that was fitted; `fit` is then
+    /// the same line solved for the height.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side_fit: Option<LineFit>,
     /// Radial range `[from, to]` of the flank window that was fitted \[m\].
     pub window: [f64; 2],
     /// Toe radius of this slice \[m\]: with the `detect` window where the fitted line
@@ -417,7 +436,7 @@ pub fn measure_pile(pile: &Pile, config: &StackingConfig) -> Result<StackingResu
     let ext = pile.extent();
     let rc = config.resolve(ext.mean_radius)?;
     let base = config.base_height.unwrap_or(ext.base_height);
-    let (axis, axis_found) = resolve_axis(pile, config.axis, config.axis_rule, base, config.axis_band_fraction);
+    let (axis, axis_found) = resolve_axis(pile, config.axis, config.axis_rule, base, rc.toe_height, config.axis_band_fraction);
     let mut out = Vec::with_capacity(rc.azimuths_deg.len());
     for &az in &rc.azimuths_deg {
         out.push(measure_slice(pile, axis, base, az, &rc)?);
@@ -442,13 +461,26 @@ pub fn measure_pile(pile: &Pile, config: &StackingConfig) -> Result<StackingResu
 }
 
 /// The axis to use: the given one, or the one found by `rule`; the flag says "found".
-pub(crate) fn resolve_axis(pile: &Pile, given: Option<[f64; 2]>, rule: AxisRule, base: f64, band_fraction: f64) -> ([f64; 2], bool) {
+pub(crate) fn resolve_axis(
+    pile: &Pile,
+    given: Option<[f64; 2]>,
+    rule: AxisRule,
+    base: f64,
+    toe_height: f64,
+    band_fraction: f64,
+) -> ([f64; 2], bool) {
     match (given, rule) {
         (Some(a), _) => (a, false),
+        (None, AxisRule::Volume) => (pile.find_axis_volume(base, base + toe_height, band_fraction), true),
         (None, AxisRule::TopArea) => (pile.find_axis_top_area(base, band_fraction), true),
         (None, AxisRule::CrestParticles) => (pile.find_axis(base, band_fraction), true),
     }
 }
+
+/// The slice band is widened this many times for the reading by height: a steep side
+/// offers one or two surface spheres to a band two diameters wide at each height, too few
+/// for its outer edge.
+const SIDE_BAND: f64 = 2.0;
 
 fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedConfig) -> Result<SliceResult> {
     let slice_err = |problem: String, fix: &str| AnalysisError::Slice { azimuth_deg: az, problem, fix: fix.to_string() };
@@ -481,12 +513,41 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
     if let FlankWindow::Detect { .. } = rc.flank {
         let xs: Vec<f64> = contour.iter().map(|p| p.radial).collect();
         let ys: Vec<f64> = contour.iter().map(|p| p.height - base).collect();
-        let d = flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin).map_err(|e| {
+        let by_radius = flank::spanning(flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin), crest_height - base);
+        // The same flank read by height, for a steep side: up to the plateau the reading by
+        // radius found, or to the level of the top where it found no flank.
+        let top = by_radius.as_ref().map_or_else(|_| flank::top_level(&ys, rc.toe_height), |d| d.top_height);
+        let side_band = slices::select(pile, axis, az, SIDE_BAND * rc.slice_thickness);
+        let (hs, outer) = flank::side_profile(side_band.iter().map(|m| (m.radial, m.z - base, m.r)), rc.bin_width);
+        let by_height = flank::by_height(&hs, &outer, rc.toe_height, top, rc.edge_margin, rc.min_fit_points);
+        let chosen = flank::choose(by_radius, by_height).map_err(|e| {
             slice_err(
                 format!("flank detection on the {} contour point(s) failed: {}", contour.len(), e.0),
                 "use narrower bins (bin_width) or a thicker slice (slice_thickness), or check the axis and base",
             )
         })?;
+        let d = match chosen {
+            flank::Flank::ByRadius(d) => d,
+            flank::Flank::ByHeight(side) => {
+                let mut fit = side.as_height_line();
+                fit.intercept += base;
+                let edge: Vec<f64> = side.fit_indices.iter().map(|&i| outer[i]).collect();
+                return Ok(SliceResult {
+                    azimuth_deg: az,
+                    angle_deg: side.angle_deg,
+                    angle_std_error_deg: side.angle_std_error_deg,
+                    fit,
+                    side_fit: Some(side.line),
+                    window: [edge.iter().copied().fold(f64::INFINITY, f64::min), edge.iter().copied().fold(f64::NEG_INFINITY, f64::max)],
+                    toe_radius: side.toe_radius,
+                    crest_height,
+                    top_radius: side.top_radius,
+                    top_height: side.top_height,
+                    particles_in_slice: members.len(),
+                    contour,
+                });
+            }
+        };
         for &i in &d.fit_indices {
             contour[i].in_fit = true;
         }
@@ -498,6 +559,7 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
             angle_deg: (-fit.slope).atan().to_degrees(),
             angle_std_error_deg: (fit.slope_std_error / (1.0 + fit.slope * fit.slope)).to_degrees(),
             fit,
+            side_fit: None,
             window,
             toe_radius: d.toe_radius,
             crest_height,
@@ -555,6 +617,7 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
         angle_deg: (-fit.slope).atan().to_degrees(),
         angle_std_error_deg: (fit.slope_std_error / (1.0 + fit.slope * fit.slope)).to_degrees(),
         fit,
+        side_fit: None,
         window,
         toe_radius,
         crest_height,

@@ -149,6 +149,11 @@ pub struct FlankLine {
     pub angle_std_error_deg: f64,
     /// The fitted line `height = intercept + slope * |u|` (absolute heights).
     pub fit: LineFit,
+    /// Where the flank was read by height (a steep side, see [`flank::choose`]): the line
+    /// `|u| = intercept + slope * (height above base)` that was fitted; `fit` is then the
+    /// same line solved for the height.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side_fit: Option<LineFit>,
     /// Range `[from, to]` of `|u|` fitted \[m\].
     pub window: [f64; 2],
     /// Where the line reaches the top level \[m\].
@@ -263,12 +268,13 @@ pub fn measure_pile(pile: &Pile, config: &SilhouetteConfig) -> Result<Silhouette
     let ext = pile.extent();
     let rc = config.resolve(ext.mean_radius)?;
     let base = config.base_height.unwrap_or(ext.base_height);
-    let (axis, axis_found) = resolve_axis(pile, config.axis, config.axis_rule, base, config.axis_band_fraction);
+    let (axis, axis_found) = resolve_axis(pile, config.axis, config.axis_rule, base, rc.toe_height, config.axis_band_fraction);
     let mut lines = Vec::with_capacity(2 * rc.views_deg.len());
     for &view in &rc.views_deg {
         let [left, right] = outline(pile, axis, view, rc.sample_spacing);
-        for (side, profile) in [(Side::Left, left), (Side::Right, right)] {
-            lines.push(measure_flank(view, side, profile, base, &rc)?);
+        let [left_edge, right_edge] = outer_edges(pile, axis, view, rc.sample_spacing, base);
+        for (side, profile, edge) in [(Side::Left, left, left_edge), (Side::Right, right, right_edge)] {
+            lines.push(measure_flank(view, side, profile, &edge, base, &rc)?);
         }
     }
     let n = lines.len() as f64;
@@ -317,7 +323,25 @@ pub fn outline(pile: &Pile, axis: [f64; 2], view_deg: f64, spacing: f64) -> [Vec
     [left, right]
 }
 
-fn measure_flank(view: f64, side: Side, mut profile: Vec<ProfilePoint>, base: f64, rc: &ResolvedSilhouetteConfig) -> Result<FlankLine> {
+/// The outline's outer edge seen from `view_deg`, by height above `base`: for the left
+/// and the right half of the image, the heights sampled every `spacing` and the
+/// farthest `|u|` the silhouette reaches there ([`flank::side_profile`]).
+pub fn outer_edges(pile: &Pile, axis: [f64; 2], view_deg: f64, spacing: f64, base: f64) -> [(Vec<f64>, Vec<f64>); 2] {
+    let [ex, ey] = super::slices::direction(view_deg + 90.0);
+    let discs = |sign: f64| {
+        pile.position.iter().zip(&pile.radius).map(move |(p, &r)| (sign * ((p[0] - axis[0]) * ex + (p[1] - axis[1]) * ey), p[2] - base, r))
+    };
+    [flank::side_profile(discs(-1.0), spacing), flank::side_profile(discs(1.0), spacing)]
+}
+
+fn measure_flank(
+    view: f64,
+    side: Side,
+    mut profile: Vec<ProfilePoint>,
+    edge: &(Vec<f64>, Vec<f64>),
+    base: f64,
+    rc: &ResolvedSilhouetteConfig,
+) -> Result<FlankLine> {
     let err = |problem: String, fix: &str| AnalysisError::Silhouette { view_deg: view, side: side.name().into(), problem, fix: fix.into() };
     let highest = profile.iter().map(|p| p.height).fold(f64::NEG_INFINITY, f64::max);
     if profile.is_empty() {
@@ -335,18 +359,46 @@ fn measure_flank(view: f64, side: Side, mut profile: Vec<ProfilePoint>, base: f6
     }
     let xs: Vec<f64> = profile.iter().map(|p| p.radial).collect();
     let ys: Vec<f64> = profile.iter().map(|p| p.height - base).collect();
-    let d = flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin).map_err(|e| {
+    let by_radius = flank::spanning(flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin), highest - base);
+    // The same flank read by height (the outline's outer edge at each height), for a
+    // steep side: up to the plateau the reading by radius found, or to the level of the
+    // top where it found no flank.
+    let top = by_radius.as_ref().map_or_else(|_| flank::top_level(&ys, rc.toe_height), |d| d.top_height);
+    let by_height = flank::by_height(&edge.0, &edge.1, rc.toe_height, top, rc.edge_margin, rc.min_fit_points);
+    let chosen = flank::choose(by_radius, by_height).map_err(|e| {
         err(
             format!("flank detection on the {} silhouette point(s) failed: {}", profile.len(), e.0),
             "use a finer sample_spacing, or check the axis and base",
         )
     })?;
+    let facing = (view + if side == Side::Right { 90.0 } else { -90.0 }).rem_euclid(360.0);
+    let d = match chosen {
+        flank::Flank::ByRadius(d) => d,
+        flank::Flank::ByHeight(s) => {
+            let mut fit = s.as_height_line();
+            fit.intercept += base;
+            let us: Vec<f64> = s.fit_indices.iter().map(|&i| edge.1[i]).collect();
+            return Ok(FlankLine {
+                view_deg: view,
+                side,
+                facing_deg: facing,
+                angle_deg: s.angle_deg,
+                angle_std_error_deg: s.angle_std_error_deg,
+                fit,
+                side_fit: Some(s.line),
+                window: [us.iter().copied().fold(f64::INFINITY, f64::min), us.iter().copied().fold(f64::NEG_INFINITY, f64::max)],
+                top_radius: s.top_radius,
+                top_height: s.top_height,
+                toe_radius: s.toe_radius,
+                profile,
+            });
+        }
+    };
     for &i in &d.fit_indices {
         profile[i].in_fit = true;
     }
     let mut fit = d.line;
     fit.intercept += base;
-    let facing = (view + if side == Side::Right { 90.0 } else { -90.0 }).rem_euclid(360.0);
     Ok(FlankLine {
         view_deg: view,
         side,
@@ -354,6 +406,7 @@ fn measure_flank(view: f64, side: Side, mut profile: Vec<ProfilePoint>, base: f6
         angle_deg: (-fit.slope).atan().to_degrees(),
         angle_std_error_deg: (fit.slope_std_error / (1.0 + fit.slope * fit.slope)).to_degrees(),
         fit,
+        side_fit: None,
         window: [xs[d.fit_indices[0]], xs[*d.fit_indices.last().unwrap_or(&0)]],
         top_radius: d.top_radius,
         top_height: d.top_height,
