@@ -127,7 +127,7 @@ impl Pile {
         [sx / n.max(1) as f64, sy / n.max(1) as f64]
     }
 
-    /// The pile axis found from the top of the pile's height map (the default rule).
+    /// The pile axis found from the top of the pile's height map.
     ///
     /// Method: the plan is cut into square columns one mean particle diameter wide; each
     /// column's surface is the highest particle top among the particles centred in it, at
@@ -142,15 +142,7 @@ impl Pile {
     pub fn find_axis_top_area(&self, base_height: f64, band_fraction: f64) -> [f64; 2] {
         let ext = self.extent();
         let cell = 2.0 * ext.mean_radius;
-        let mut columns: std::collections::BTreeMap<(i64, i64), (f64, [f64; 2])> = Default::default();
-        for (p, &r) in self.position.iter().zip(&self.radius) {
-            let key = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-            let top = p[2] + r;
-            let e = columns.entry(key).or_insert((f64::NEG_INFINITY, [p[0], p[1]]));
-            if top > e.0 {
-                *e = (top, [p[0], p[1]]);
-            }
-        }
+        let columns = self.height_map(cell);
         let height = (ext.top_height - base_height).max(0.0);
         let band = (band_fraction * height).max(2.0 * cell);
         let level = ext.top_height - band;
@@ -164,5 +156,47 @@ impl Pile {
         }
         // n >= 1: the column of the highest particle is always in the band.
         [sx / n.max(1) as f64, sy / n.max(1) as f64]
+    }
+
+    /// The pile axis as the volume centroid of the pile's height map above the toe.
+    ///
+    /// Method: the columns of [`find_axis_top_area`](Self::find_axis_top_area), each
+    /// weighed by how far its surface stands above `toe_level` (absolute height), at its
+    /// surface particle's `x, y`; columns at or below it (the plate layer, an apron) do
+    /// not count. Every column of the pile counts, not just those near the highest top:
+    /// a cohesive plug's top is uneven (a clump a few millimetres above the rest), and a
+    /// band below its highest point takes only part of it (on the study's pile at 0.8
+    /// J/m^2, 40 columns 12.7 mm off the tube's axis, where this finds it within 0.2 mm).
+    /// On a cone with flanks of one angle the weights fall to the toe evenly around the
+    /// axis; where the flanks differ, the shallow side weighs more and the centroid moves
+    /// off the apex toward it. Falls back to the top area when no column stands above the
+    /// toe.
+    pub fn find_axis_volume(&self, base_height: f64, toe_level: f64, band_fraction: f64) -> [f64; 2] {
+        let cell = 2.0 * self.extent().mean_radius;
+        let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+        for (top, xy) in self.height_map(cell).values() {
+            let w = top - toe_level;
+            if w > 0.0 {
+                sx += w * xy[0];
+                sy += w * xy[1];
+                sw += w;
+            }
+        }
+        if sw > 0.0 { [sx / sw, sy / sw] } else { self.find_axis_top_area(base_height, band_fraction) }
+    }
+
+    /// The height map in square columns `cell` wide: each column's highest particle top
+    /// and that particle's `x, y`.
+    fn height_map(&self, cell: f64) -> std::collections::BTreeMap<(i64, i64), (f64, [f64; 2])> {
+        let mut columns: std::collections::BTreeMap<(i64, i64), (f64, [f64; 2])> = Default::default();
+        for (p, &r) in self.position.iter().zip(&self.radius) {
+            let key = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+            let top = p[2] + r;
+            let e = columns.entry(key).or_insert((f64::NEG_INFINITY, [p[0], p[1]]));
+            if top > e.0 {
+                *e = (top, [p[0], p[1]]);
+            }
+        }
+        columns
     }
 }

@@ -127,6 +127,9 @@ enum Command {
         /// Leave out particles farther than this from the axis [m].
         #[arg(long)]
         apron: Option<f64>,
+        /// How the axis is found when not given: `top-area` (the centroid of the pile's top, lands on a cone's apex), `volume` (the centroid of the pile above its toe, for a cohesive plug with an uneven top) or `crest` (the particles near the crest).
+        #[arg(long, default_value = "top-area", value_parser = ["top-area", "volume", "crest"])]
+        axis_rule: String,
     },
     /// The surface-energy sweep of the study's Table 3: one fill per seed, every value branched from it.
     Sweep {
@@ -445,13 +448,19 @@ fn cli() -> Result<()> {
             }
             pile_cmd::run_pile(m, &out, resume)
         }
-        Command::Angle { particles, out, axis, slices, slice_width, floor, apron } => {
+        Command::Angle { particles, out, axis, slices, slice_width, floor, apron, axis_rule } => {
+            use dem_analysis::stacking::AxisRule;
+            let axis_rule = match axis_rule.as_str() {
+                "volume" => AxisRule::Volume,
+                "crest" => AxisRule::CrestParticles,
+                _ => AxisRule::TopArea,
+            };
             let axis = match axis.as_deref() {
                 None => None,
                 Some([x, y]) => Some([*x, *y]),
                 Some(other) => anyhow::bail!("--axis: give X,Y (two numbers), not {other:?}"),
             };
-            pile_cmd::run_angle(&particles, &out, &pile_cmd::AngleOptions { axis, slices, slice_width, floor, apron })
+            pile_cmd::run_angle(&particles, &out, &pile_cmd::AngleOptions { axis, slices, slice_width, floor, apron, axis_rule })
         }
         Command::Sweep { scene, out, surface_energy, seeds, jobs, set } => {
             let m = pile_cmd::pile_model(&registry(), scene.as_deref(), &set)?;

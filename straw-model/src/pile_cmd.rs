@@ -191,6 +191,8 @@ pub struct AngleOptions {
     pub floor: Option<f64>,
     /// Particles farther than this from the axis are left out [m].
     pub apron: Option<f64>,
+    /// How the axis is found when it is not given.
+    pub axis_rule: dem_analysis::stacking::AxisRule,
 }
 
 /// `straw angle`: the stacking angle of any pile (particle CSV or our VTK), by both
@@ -209,6 +211,7 @@ pub fn run_angle(particles: &Path, out: &Path, o: &AngleOptions) -> Result<()> {
         *axis = o.axis;
         *base = o.floor;
     }
+    (config.slices.axis_rule, config.silhouette.axis_rule) = (o.axis_rule, o.axis_rule);
     if let Some(r) = o.apron {
         anyhow::ensure!(r > 0.0 && r.is_finite(), "--apron {r}: give a radius > 0 [m]");
         let [cx, cy] = o.axis.unwrap_or_else(|| {

@@ -137,6 +137,54 @@ fn column_55_degrees_under_a_flat_cap() {
     }
 }
 
+/// Nearly standing columns, as a cohesive plug left by the lifted tube: sides of 75 and
+/// 85 degrees under a flat cap of 20 mm radius, 40 mm high. By radius their flanks
+/// span 10.7 and 3.5 mm, five and two bins; both estimators read them by height
+/// (`flank::choose`).
+#[test]
+fn nearly_standing_columns_are_read_by_height() {
+    for (angle, seed) in [(75.0, 7500), (85.0, 8500)] {
+        let spec = PileSpec::frustum(angle, 0.02, 0.04, seed);
+        let both = check(&spec, &format!("{angle} deg column"));
+        assert!(both.slices.slices.iter().all(|s| s.side_fit.is_some()), "{angle} deg: every slice read by height");
+        assert!(both.silhouette.lines.iter().all(|l| l.side_fit.is_some()), "{angle} deg: every flank line read by height");
+        assert!((both.slices.top_radius - 0.02).abs() < TOP_TOL, "top radius {}", both.slices.top_radius);
+        assert!((both.silhouette.top_radius - 0.02).abs() < TOP_TOL, "top radius {}", both.silhouette.top_radius);
+    }
+}
+
+/// A cohesive plug's top is uneven: here a clump of 3 x 3 x 3 spheres 12 mm off the axis
+/// on the flat cap of an 85 degree column. The top band then holds the clump alone and
+/// the default axis (top area) lands on it; the volume rule stays on the column's axis,
+/// and with it both estimators read the sides.
+#[test]
+fn the_volume_axis_holds_on_a_plug_with_a_clump_on_top() {
+    use dem_analysis::stacking::AxisRule;
+    let spec = PileSpec::frustum(85.0, 0.02, 0.04, 8600);
+    let built = spec.build();
+    let (mut pos, mut rad) = (built.position.clone(), built.radius.clone());
+    for (i, j, k) in (0..27).map(|n| (n % 3, (n / 3) % 3, n / 9)) {
+        pos.push([
+            spec.axis[0] + 0.012 + 0.002 * i as f64,
+            spec.axis[1] + 0.002 * j as f64,
+            spec.base + spec.height + 0.001 + 0.002 * k as f64,
+        ]);
+        rad.push(0.001);
+    }
+    let pile = dem_core::Snapshot::from_positions(pos, rad);
+    let mut config = AngleConfig::default();
+    let top_area = measure_both(&pile, &config).unwrap();
+    assert!(off_axis(&spec, top_area.slices.axis) > 0.005, "the top band holds the clump: {:?}", top_area.slices.axis);
+    (config.slices.axis_rule, config.silhouette.axis_rule) = (AxisRule::Volume, AxisRule::Volume);
+    let both = measure_both(&pile, &config).unwrap();
+    assert!(off_axis(&spec, both.slices.axis) < AXIS_TOL, "volume axis off by {} m", off_axis(&spec, both.slices.axis));
+    // Both means within 0.5 degree. The slice at 0 degrees runs through the clump, which
+    // stands on its rim and raises the top it reads by 2 mm: 84.2 degrees there.
+    for (what, mean) in [("slices", both.slices.mean_deg), ("silhouettes", both.silhouette.mean_deg)] {
+        assert!((mean - 85.0).abs() < 0.5, "{what}: {mean}");
+    }
+}
+
 #[test]
 fn skewed_pile_silhouette_reads_the_outer_envelope() {
     // theta(phi) = 30 + 10 cos(phi) around an apex on the axis. A slice reads its own
