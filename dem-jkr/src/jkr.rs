@@ -14,8 +14,10 @@
 //! there the contact is released. The force minimum on the way is -P_c = -3 pi gamma R*
 //! (EDEM's quoted pull-out 1.5 pi gamma R* is half of it; this effect breaks at delta_c,
 //! not at EDEM V1's a_c). Friction and rolling resistance use the repulsive (Hertzian)
-//! part 4 E* a^3 / (3 R*) as their normal load. Energy lost per impact is the area of the
-//! necking branch, 0.93550 P_c |delta_c| (reference 3.3).
+//! part 4 E* a^3 / (3 R*) as their normal load by default; `friction_load` picks the
+//! Hertz force at the overlap or the net compressive force instead ([`FrictionLoad`]).
+//! Energy lost per impact is the area of the necking branch, 0.93550 P_c |delta_c|
+//! (reference 3.3).
 //!
 //! Solved in the scale-free form of the JKR relation (after Johnson, Kendall and Roberts
 //! 1971, eq. for the approach): with a = (delta_u / c)^2 tau^2, c = sqrt(4 pi gamma / E*)
@@ -50,6 +52,43 @@ const X_SEPARATION: f64 = -0.75 * TAU_MIN;
 pub struct JkrCohesion {
     e_eff: f64,
     gamma: f64,
+    friction_load: FrictionLoad,
+}
+
+/// The normal load that limits friction and rolling resistance on an attached contact.
+///
+/// JKR gives the normal force, not the load that the Coulomb cap and the rolling cap
+/// read, and codes differ here; EDEM's documentation says only that its limit uses "the
+/// repulsive part" of the JKR force. At rest with no load (F = 0) the three rules give
+/// 4 P_c, 0.77 P_c and 0 (P_c = 3 pi gamma R*), so on a soft material they decide
+/// whether cohesive grains can slide past each other at all.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionLoad {
+    /// The Hertzian load of the JKR contact radius, 4 E* a^3 / (3 R*): the load a
+    /// non-adhesive contact of the same area carries (Thornton and Yin 1991 read sliding
+    /// from the contact area this way). The default.
+    #[default]
+    ContactRadius,
+    /// The Hertz force at the same overlap, (4/3) E* sqrt(R*) overlap^(3/2), zero at a
+    /// gap: as if the adhesion were added beside a Hertz contact (LIGGGHTS' cohesion
+    /// models without `tangential_reduce`).
+    Overlap,
+    /// The net normal force where it presses, zero where it pulls: adhesion lowers the
+    /// friction as a tensile load would.
+    Net,
+}
+
+impl FrictionLoad {
+    /// The rule's code in the lane constants (never 0, which marks a law with no
+    /// surface energy).
+    fn code(self) -> f64 {
+        match self {
+            FrictionLoad::ContactRadius => 1.0,
+            FrictionLoad::Overlap => 2.0,
+            FrictionLoad::Net => 3.0,
+        }
+    }
 }
 
 /// Parameters of `jkr`.
@@ -58,12 +97,21 @@ pub struct JkrCohesion {
 pub struct JkrParams {
     /// Surface energy per surface gamma [J/m^2] (EDEM's convention; w = 2 gamma).
     pub surface_energy: f64,
+    /// The load friction and rolling resistance read ([`FrictionLoad`]):
+    /// `contact_radius` (default), `overlap` or `net`.
+    #[serde(default)]
+    pub friction_load: FrictionLoad,
 }
 
 impl JkrCohesion {
     /// A JKR contact with effective modulus `e_eff` [Pa] and surface energy `gamma` [J/m^2].
     pub fn new(e_eff: f64, gamma: f64) -> Self {
-        JkrCohesion { e_eff, gamma }
+        JkrCohesion { e_eff, gamma, friction_load: FrictionLoad::default() }
+    }
+
+    /// The same contact with friction and rolling resistance reading `rule`.
+    pub fn with_friction_load(self, rule: FrictionLoad) -> Self {
+        JkrCohesion { friction_load: rule, ..self }
     }
 
     /// Pull-off force scale P_c = 3 pi gamma R* [N] (the force minimum's magnitude).
@@ -198,7 +246,7 @@ impl EffectFactory for JkrCohesion {
         if !(p.surface_energy.is_finite() && p.surface_energy >= 0.0) {
             return Err(ConfigError::invalid("cohesion.surface_energy", p.surface_energy, "must be a finite surface energy >= 0 [J/m^2]"));
         }
-        Ok(JkrCohesion::new(pair.e_eff, p.surface_energy))
+        Ok(JkrCohesion::new(pair.e_eff, p.surface_energy).with_friction_load(p.friction_load))
     }
 }
 
@@ -207,10 +255,12 @@ impl LaneCohesion for JkrCohesion {
     const HOLDS_APART: bool = true;
     const PREPARES: bool = true;
 
-    /// gamma, c, the force unit 8 pi gamma and the law's part of the overlap unit, c^(4/3).
+    /// The friction-load rule's code (0 when gamma = 0: no effect at all), c, the force
+    /// unit 8 pi gamma and the law's part of the overlap unit, c^(4/3).
     fn lane_params(&self) -> [f64; COHESION_PARAMS] {
         let c = self.c();
-        [self.gamma, c, 8.0 * PI * self.gamma, unit_factor(c)]
+        let mode = if self.gamma != 0.0 { self.friction_load.code() } else { 0.0 };
+        [mode, c, 8.0 * PI * self.gamma, unit_factor(c)]
     }
 
     /// R*^(1/3) of a contact that may form now (kept in the history after: the cube
@@ -222,11 +272,12 @@ impl LaneCohesion for JkrCohesion {
 
     /// The contact forms only on touch (overlap >= 0) and holds until delta_c; while it
     /// holds, its normal force is the JKR one, the damping the normal stage computed
-    /// stays, and friction and rolling resistance read the repulsive part. Released at
-    /// negative overlap, it carries nothing.
+    /// stays, and friction and rolling resistance read the load of its [`FrictionLoad`]
+    /// rule (by default the repulsive part). Released at negative overlap, it carries
+    /// nothing.
     #[inline(always)]
     fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, aux: f64, state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane) {
-        let [gamma, _, force_unit, factor] = *p;
+        let [mode, _, force_unit, factor] = *p;
         let held = state[0] != 0.0;
         let r_cbrt = if held { state[0] } else { aux };
         let unit = overlap_unit(factor, r_cbrt);
@@ -239,16 +290,27 @@ impl LaneCohesion for JkrCohesion {
         let adhesive = -(scale * t3);
         let released = !holds && g.overlap < 0.0;
         // gamma = 0: plain Hertz-Mindlin, bit for bit (nothing changes).
-        let on = gamma != 0.0;
+        let on = mode != 0.0;
         let (hold, release) = (on && holds, on && released);
         let kept = if on { 0.0 } else { state[0] };
         state[0] = if hold { r_cbrt } else { kept };
         load.active = (load.active || hold) && !release;
+        // The Hertz force at this overlap, as the normal stage left it (FrictionLoad::Overlap).
+        let hertz = load.normal_elastic.max(0.0);
         let elastic = if release { 0.0 } else { load.normal_elastic };
         load.normal_elastic = if hold { repulsive } else { elastic };
         load.normal_damping = if release { 0.0 } else { load.normal_damping };
         load.normal_cohesion = if hold { adhesive } else { load.normal_cohesion };
-        load.friction_load = if hold { repulsive } else { load.friction_load };
+        // The friction load by the rule (FrictionLoad).
+        let net = (repulsive + adhesive + load.normal_damping).max(0.0);
+        let by_rule = if mode == 2.0 {
+            hertz
+        } else if mode == 3.0 {
+            net
+        } else {
+            repulsive
+        };
+        load.friction_load = if hold { by_rule } else { load.friction_load };
         load.has_friction_load = hold || load.has_friction_load;
     }
 }

@@ -33,7 +33,7 @@ struct ReadmeDoctest;
 pub mod jkr;
 pub mod sjkr;
 
-pub use jkr::JkrCohesion;
+pub use jkr::{FrictionLoad, JkrCohesion};
 pub use sjkr::SjkrCohesion;
 
 /// Registers `jkr` and `sjkr`, each with its lane-wise form: laws of the core effects

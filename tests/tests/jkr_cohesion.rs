@@ -81,6 +81,39 @@ fn force_overlap_curve_key_points() {
     assert!(attached_force(&law, -6.2e-7) > fmin && attached_force(&law, -7.2e-7) > fmin);
 }
 
+/// The load friction and rolling resistance read, by `friction_load` rule (derived from
+/// the JKR-1 example of reference 3.1, P_c = 3 pi gamma R* = 4.712389e-4 N): at the
+/// zero-force overlap delta0 = 1.698940e-6 m the contact radius's Hertzian load is
+/// 4 E* a0^3 / (3 R*) = 4 P_c = 1.884956e-3 N, the Hertz force at delta0 is
+/// 4 P_c / (3 sqrt 3) = 3.627599e-4 N and the net force is 0; at the force minimum
+/// (delta = -6.742246e-7 m, a gap) they are P_c, 0 and 0.
+#[test]
+fn friction_load_by_rule_at_rest_and_in_the_neck() {
+    let registry = registry();
+    let law = |rule: &str| {
+        let c = EffectSpec::new("jkr").with("surface_energy", GAMMA).with("friction_load", rule);
+        ContactLaw::build(&LawSpec { cohesion: Some(c), ..LawSpec::default() }, &pair(), &registry, "contact.default").unwrap()
+    };
+    let load_at = |law: &ContactLaw, overlap: f64| {
+        let mut state = vec![0.0; law.state_len()];
+        law.evaluate(&kin(1e-7), &mut state);
+        law.evaluate(&kin(overlap), &mut state).friction_load()
+    };
+    for (rule, at_rest, in_neck) in [("contact_radius", 1.884956e-3, 4.712389e-4), ("overlap", 3.627599e-4, 0.0), ("net", 0.0, 0.0)] {
+        let law = law(rule);
+        let (a, b) = (load_at(&law, 1.698940e-6), load_at(&law, -6.742246e-7));
+        let close = |x: f64, want: f64| if want == 0.0 { x.abs() < 1e-6 * 4.712389e-4 } else { rel(x, want) < 1e-6 };
+        assert!(close(a, at_rest), "{rule}: at rest {a:e}, expected {at_rest:e} N");
+        assert!(close(b, in_neck), "{rule}: in the neck {b:e}, expected {in_neck:e} N");
+    }
+    // The default is the contact radius's load, bit for bit.
+    assert_eq!(load_at(&jkr_law(GAMMA), 2e-6), load_at(&law("contact_radius"), 2e-6));
+    // An unknown rule is refused, naming the choices.
+    let c = EffectSpec::new("jkr").with("surface_energy", GAMMA).with("friction_load", "sideways");
+    let e = ContactLaw::build(&LawSpec { cohesion: Some(c), ..LawSpec::default() }, &pair(), &registry, "contact.default").unwrap_err();
+    assert!(e.to_string().contains("contact_radius"), "{e}");
+}
+
 #[test]
 fn contact_forms_on_touch_and_breaks_at_separation() {
     let law = jkr_law(GAMMA);
