@@ -58,16 +58,15 @@ pub struct JkrCohesion {
 /// The normal load that limits friction and rolling resistance on an attached contact.
 ///
 /// JKR gives the normal force, not the load that the Coulomb cap and the rolling cap
-/// read, and codes differ here; EDEM's documentation says only that its limit uses "the
-/// repulsive part" of the JKR force. At rest with no load (F = 0) the three rules give
+/// read, and codes differ here (the physics reference, 3.1: EDEM's limit uses "the
+/// repulsive part" of the JKR force, the exact expression not retrieved). At rest with no load (F = 0) the three rules give
 /// 4 P_c, 0.77 P_c and 0 (P_c = 3 pi gamma R*), so on a soft material they decide
 /// whether cohesive grains can slide past each other at all.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FrictionLoad {
     /// The Hertzian load of the JKR contact radius, 4 E* a^3 / (3 R*): the load a
-    /// non-adhesive contact of the same area carries (Thornton and Yin 1991 read sliding
-    /// from the contact area this way). The default.
+    /// non-adhesive contact of the same area carries. The default.
     #[default]
     ContactRadius,
     /// The Hertz force at the same overlap, (4/3) E* sqrt(R*) overlap^(3/2), zero at a
