@@ -268,20 +268,13 @@ pub fn by_height(height: &[f64], outer: &[f64], toe: f64, top: f64, margin: f64,
     })
 }
 
-/// Refuses a reading by radius whose flank falls less than half of `height` (the pile's
-/// highest point above the base): on a standing column's flat top the three-piece fit
-/// finds a "flank" of a few degrees in the plateau's noise (2.9 degrees on the study's
-/// pile at 0.9 J/m^2), while the side, a drop of the whole height, lies in one bin.
-pub fn spanning(d: Result<FlankDetection, NoFlank>, height: f64) -> Result<FlankDetection, NoFlank> {
-    let d = d?;
-    let drop = d.top_height - d.toe_height;
-    if drop < 0.5 * height {
-        return Err(NoFlank(format!(
-            "the flank found falls {:.4} m (from {:.4} to {:.4} m), less than half the pile's height {height:.4} m",
-            drop, d.top_height, d.toe_height
-        )));
-    }
-    Ok(d)
+/// Whether a reading by radius falls at least half of `height` (the pile's highest point
+/// above the base), as the pile's flank does. On a standing column's flat top the
+/// three-piece fit finds a "flank" of a few degrees in the plateau's noise (2.9 degrees,
+/// falling 0.5 of 31 mm, on the study's pile at 0.9 J/m^2), while the side, a drop of the
+/// whole height, lies in one bin; [`choose`] then reads the side by height.
+pub fn spans(d: &FlankDetection, height: f64) -> bool {
+    d.top_height - d.toe_height >= 0.5 * height
 }
 
 /// The level of a column's top, for the reading by height where the reading by radius
@@ -312,11 +305,13 @@ pub enum Flank {
 /// holds more than twice its samples along the flank, that is where the side rises more
 /// than twice as far as it runs (above about 63 degrees: each reading samples the flank
 /// once a bin width, along its run or along its rise), so that the samples by radius
-/// crowd into a few bins. One that failed yields to the other; both failing is an
-/// error with both reasons.
-pub fn choose(by_radius: Result<FlankDetection, NoFlank>, by_height: Result<SideFlank, NoFlank>) -> Result<Flank, NoFlank> {
+/// crowd into a few bins, or unless the reading by radius does not fall half the pile's
+/// `height` ([`spans`]). One that failed yields to the other (a low pile whose side is
+/// too short to read by height keeps its reading by radius, whatever it spans); both
+/// failing is an error with both reasons.
+pub fn choose(by_radius: Result<FlankDetection, NoFlank>, by_height: Result<SideFlank, NoFlank>, height: f64) -> Result<Flank, NoFlank> {
     match (by_radius, by_height) {
-        (Ok(r), Ok(h)) if h.fit_indices.len() > 2 * r.fit_indices.len() => Ok(Flank::ByHeight(h)),
+        (Ok(r), Ok(h)) if h.fit_indices.len() > 2 * r.fit_indices.len() || !spans(&r, height) => Ok(Flank::ByHeight(h)),
         (Ok(r), _) => Ok(Flank::ByRadius(r)),
         (Err(_), Ok(h)) => Ok(Flank::ByHeight(h)),
         (Err(r), Err(h)) => Err(NoFlank(format!("{}; read by height: {}", r.0, h.0))),
@@ -393,22 +388,25 @@ mod tests {
             fit_indices: (0..k).collect(),
             ..by_height(&[0.0, 1.0, 2.0], &[3.0, 2.0, 1.0], 0.0, 2.0, 0.0, 2).unwrap()
         };
-        assert!(matches!(choose(Ok(radial.clone()), Ok(side(2 * n))), Ok(Flank::ByRadius(_))));
-        assert!(matches!(choose(Ok(radial), Ok(side(2 * n + 1))), Ok(Flank::ByHeight(_))));
-        assert!(matches!(choose(Err(NoFlank("flat".into())), Ok(side(2))), Ok(Flank::ByHeight(_))));
-        let both = choose(Err(NoFlank("flat".into())), Err(NoFlank("short".into()))).unwrap_err();
+        assert!(matches!(choose(Ok(radial.clone()), Ok(side(2 * n)), 10.0), Ok(Flank::ByRadius(_))));
+        assert!(matches!(choose(Ok(radial), Ok(side(2 * n + 1)), 10.0), Ok(Flank::ByHeight(_))));
+        assert!(matches!(choose(Err(NoFlank("flat".into())), Ok(side(2)), 10.0), Ok(Flank::ByHeight(_))));
+        let both = choose(Err(NoFlank("flat".into())), Err(NoFlank("short".into())), 10.0).unwrap_err();
         assert_eq!(both.0, "flat; read by height: short");
     }
 
     #[test]
-    fn a_flank_in_the_noise_of_a_plateau_is_refused() {
+    fn a_flank_in_the_noise_of_a_plateau_yields_to_the_side() {
         // The frustum falls 8 of its 10: it spans the pile. A plateau at 10 with a dip of
-        // 0.2 does not.
+        // 0.2 does not, and yields to a reading by height; with none, it stays.
         let (r, h) = frustum();
-        assert!(spanning(detect(&r, &h, 3, 0.0), 10.0).is_ok());
+        assert!(spans(&detect(&r, &h, 3, 0.0).unwrap(), 10.0));
         let flat: Vec<f64> = r.iter().map(|&x| if x < 6.0 { 10.0 } else { 9.8 }).collect();
-        let e = spanning(detect(&r, &flat, 3, 0.0), 10.0).unwrap_err();
-        assert!(e.0.contains("less than half"), "{}", e.0);
+        let d = detect(&r, &flat, 3, 0.0).unwrap();
+        assert!(!spans(&d, 10.0));
+        let side = by_height(&[0.0, 1.0, 2.0], &[3.0, 2.0, 1.0], 0.0, 2.0, 0.0, 2).unwrap();
+        assert!(matches!(choose(Ok(d.clone()), Ok(side), 10.0), Ok(Flank::ByHeight(_))));
+        assert!(matches!(choose(Ok(d), Err(NoFlank("short".into())), 10.0), Ok(Flank::ByRadius(_))));
     }
 
     #[test]

@@ -513,14 +513,18 @@ fn measure_slice(pile: &Pile, axis: [f64; 2], base: f64, az: f64, rc: &ResolvedC
     if let FlankWindow::Detect { .. } = rc.flank {
         let xs: Vec<f64> = contour.iter().map(|p| p.radial).collect();
         let ys: Vec<f64> = contour.iter().map(|p| p.height - base).collect();
-        let by_radius = flank::spanning(flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin), crest_height - base);
+        let by_radius = flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin);
         // The same flank read by height, for a steep side: up to the plateau the reading by
-        // radius found, or to the level of the top where it found no flank.
-        let top = by_radius.as_ref().map_or_else(|_| flank::top_level(&ys, rc.toe_height), |d| d.top_height);
+        // radius found, or to the level of the top where it found none across the pile.
+        let height = crest_height - base;
+        let top = match &by_radius {
+            Ok(d) if flank::spans(d, height) => d.top_height,
+            _ => flank::top_level(&ys, rc.toe_height),
+        };
         let side_band = slices::select(pile, axis, az, SIDE_BAND * rc.slice_thickness);
         let (hs, outer) = flank::side_profile(side_band.iter().map(|m| (m.radial, m.z - base, m.r)), rc.bin_width);
         let by_height = flank::by_height(&hs, &outer, rc.toe_height, top, rc.edge_margin, rc.min_fit_points);
-        let chosen = flank::choose(by_radius, by_height).map_err(|e| {
+        let chosen = flank::choose(by_radius, by_height, height).map_err(|e| {
             slice_err(
                 format!("flank detection on the {} contour point(s) failed: {}", contour.len(), e.0),
                 "use narrower bins (bin_width) or a thicker slice (slice_thickness), or check the axis and base",

@@ -359,13 +359,17 @@ fn measure_flank(
     }
     let xs: Vec<f64> = profile.iter().map(|p| p.radial).collect();
     let ys: Vec<f64> = profile.iter().map(|p| p.height - base).collect();
-    let by_radius = flank::spanning(flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin), highest - base);
+    let by_radius = flank::detect(&xs, &ys, rc.min_fit_points, rc.edge_margin);
     // The same flank read by height (the outline's outer edge at each height), for a
     // steep side: up to the plateau the reading by radius found, or to the level of the
     // top where it found no flank.
-    let top = by_radius.as_ref().map_or_else(|_| flank::top_level(&ys, rc.toe_height), |d| d.top_height);
+    let height = highest - base;
+    let top = match &by_radius {
+        Ok(d) if flank::spans(d, height) => d.top_height,
+        _ => flank::top_level(&ys, rc.toe_height),
+    };
     let by_height = flank::by_height(&edge.0, &edge.1, rc.toe_height, top, rc.edge_margin, rc.min_fit_points);
-    let chosen = flank::choose(by_radius, by_height).map_err(|e| {
+    let chosen = flank::choose(by_radius, by_height, height).map_err(|e| {
         err(
             format!("flank detection on the {} silhouette point(s) failed: {}", profile.len(), e.0),
             "use a finer sample_spacing, or check the axis and base",
