@@ -35,10 +35,10 @@
 //!    way round ([`flank::choose`]): the outer edge of a band twice the slice's width at
 //!    each height, fitted as `radius = a + b * height` between the toe and the top
 //!    ([`flank::by_height`], `side_fit` in the result), since by radius such a side falls
-//!    into one or two bins. The silhouettes do the same with the outline's outer edge. The older windows stay available: a fixed
-//!    fraction of the toe radius ([`FlankWindow::Radius`], the former default, which on a
-//!    flat-topped pile fits mostly the top and reads far low: 13.9 instead of 30 degrees
-//!    on the test frustum) or of the crest height ([`FlankWindow::Height`]); there the toe
+//!    into one or two bins. The silhouettes do the same with the outline's outer edge.
+//!    The older windows stay available: a fixed fraction of the toe radius
+//!    ([`FlankWindow::Radius`], the former default, which on a flat-topped pile fits
+//!    mostly the top and reads far low: 13.9 instead of 30 degrees on the test frustum) or of the crest height ([`FlankWindow::Height`]); there the toe
 //!    radius is where the contour, walking outward from the crest, first comes down to
 //!    `toe_height` above the base, and only points outward of the crest are fitted.
 //! 5. **Fit** ([`fit`]): least-squares line `height = a + b * radius` through the flank
