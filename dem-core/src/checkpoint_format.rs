@@ -110,9 +110,24 @@ pub fn seal(scene_hash: u64, payload: &[u8]) -> Vec<u8> {
 /// Every message says what is wrong and what to do. The scene hash is returned, not
 /// checked: the caller knows which scene it expects.
 pub fn open(bytes: &[u8]) -> Result<(Header, &[u8]), String> {
-    const DAMAGED: &str = "the file is damaged; resume from another checkpoint or rerun from the start";
+    let header = parse_header(bytes)?;
+    let body = &bytes[HEADER_LEN..];
+    check_payload_len(&header, body.len() as u64)?;
+    let found = xxh64(body, 0);
+    if found != header.checksum {
+        return Err(checksum_mismatch(header.checksum, found));
+    }
+    Ok((header, body))
+}
+
+const FILE_DAMAGED: &str = "the file is damaged; resume from another checkpoint or rerun from the start";
+
+/// The header at the start of `bytes` (a whole file, or at least its first
+/// [`HEADER_LEN`] bytes), checked against itself: magic, version, reserved field and
+/// its own checksum. `bytes` shorter than the header is a truncated file.
+fn parse_header(bytes: &[u8]) -> Result<Header, String> {
     if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
-        return Err(format!("truncated: {} bytes, shorter than the {HEADER_LEN}-byte header; {DAMAGED}", bytes.len()));
+        return Err(format!("truncated: {} bytes, shorter than the {HEADER_LEN}-byte header; {FILE_DAMAGED}", bytes.len()));
     }
     if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
         return Err(format!(
@@ -122,7 +137,7 @@ pub fn open(bytes: &[u8]) -> Result<(Header, &[u8]), String> {
         ));
     }
     if bytes.len() < HEADER_LEN {
-        return Err(format!("truncated: {} bytes, shorter than the {HEADER_LEN}-byte header; {DAMAGED}", bytes.len()));
+        return Err(format!("truncated: {} bytes, shorter than the {HEADER_LEN}-byte header; {FILE_DAMAGED}", bytes.len()));
     }
     let version = u32_at(bytes, 8);
     let reserved = u32_at(bytes, 12);
@@ -137,26 +152,127 @@ pub fn open(bytes: &[u8]) -> Result<(Header, &[u8]), String> {
                  or the header is damaged"
             ));
         }
-        return Err(format!("header checksum mismatch: {DAMAGED}"));
+        return Err(format!("header checksum mismatch: {FILE_DAMAGED}"));
     }
     if version != VERSION {
         return Err(format!("unknown format version {version}: this build reads version {VERSION}; resume with the build that wrote it"));
     }
     if reserved != 0 {
-        return Err(format!("reserved header field is {reserved}, not 0: written by a newer build or {DAMAGED}"));
+        return Err(format!("reserved header field is {reserved}, not 0: written by a newer build or {FILE_DAMAGED}"));
     }
-    let body = &bytes[HEADER_LEN..];
-    if (body.len() as u64) < payload_len {
-        return Err(format!("truncated: the header announces {payload_len} payload bytes, the file holds {}; {DAMAGED}", body.len()));
+    Ok(Header { version, reserved, scene_hash, payload_len, checksum })
+}
+
+/// The payload that follows the header must be exactly as long as the header says.
+fn check_payload_len(header: &Header, found: u64) -> Result<(), String> {
+    let want = header.payload_len;
+    if found < want {
+        return Err(format!("truncated: the header announces {want} payload bytes, the file holds {found}; {FILE_DAMAGED}"));
     }
-    if (body.len() as u64) > payload_len {
-        return Err(format!("{} trailing bytes after the {payload_len}-byte payload; {DAMAGED}", body.len() as u64 - payload_len));
+    if found > want {
+        return Err(format!("{} trailing bytes after the {want}-byte payload; {FILE_DAMAGED}", found - want));
     }
-    let found = xxh64(body, 0);
-    if found != checksum {
-        return Err(format!("payload checksum mismatch (header {checksum:016x}, payload {found:016x}): {DAMAGED}"));
+    Ok(())
+}
+
+fn checksum_mismatch(want: u64, found: u64) -> String {
+    format!("payload checksum mismatch (header {want:016x}, payload {found:016x}): {FILE_DAMAGED}")
+}
+
+/// A checkpoint file opened for decoding straight from disk, so that its bytes are
+/// never all in memory beside the state they decode to (a 20k-particle bed: 10 MB
+/// less at the restore's peak).
+///
+/// [`open_file`](Self::open_file) checks the header and the file's length;
+/// [`decode`](Self::decode) hashes the payload as it decodes it and checks the
+/// checksum before it returns a value, so a damaged file is still refused whole.
+///
+/// ```
+/// use dem_core::checkpoint_format::{encode, seal, CheckpointFile};
+/// let path = std::env::temp_dir().join(format!("ckpt-doc-{}", std::process::id()));
+/// std::fs::write(&path, seal(7, &encode(&vec![2.5f64; 1000]).unwrap())).unwrap();
+/// let file = CheckpointFile::open_file(&path).unwrap();
+/// assert_eq!(file.header().scene_hash, 7);
+/// assert_eq!(file.decode::<Vec<f64>>().unwrap()[999], 2.5);
+/// std::fs::remove_file(&path).unwrap();
+/// ```
+pub struct CheckpointFile {
+    header: Header,
+    file: std::fs::File,
+}
+
+/// Why [`CheckpointFile::decode`] gave no value.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PayloadError {
+    /// The bytes are not those that were written (checksum, length, a read error): the
+    /// message is complete.
+    Damaged(String),
+    /// The bytes are as written but do not decode as the value asked for (another
+    /// layout, an older or newer build): what the decoder said.
+    Invalid(String),
+}
+
+impl CheckpointFile {
+    /// Opens `path` and checks its header and length. Every message says what is wrong
+    /// and what to do.
+    pub fn open_file(path: &std::path::Path) -> Result<CheckpointFile, String> {
+        use std::io::Read;
+        let cannot = |e: std::io::Error| format!("cannot read: {e}; check the path and permissions");
+        let mut file = std::fs::File::open(path).map_err(cannot)?;
+        let len = file.metadata().map_err(cannot)?.len();
+        let mut head = Vec::with_capacity(HEADER_LEN);
+        (&mut file).take(HEADER_LEN as u64).read_to_end(&mut head).map_err(cannot)?;
+        let header = parse_header(&head)?;
+        check_payload_len(&header, len - HEADER_LEN as u64)?;
+        Ok(CheckpointFile { header, file })
     }
-    Ok((Header { version, reserved, scene_hash, payload_len, checksum }, body))
+
+    /// The checked header.
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// Decodes the payload as exactly one `T`, hashing it on the way; the value is
+    /// returned only if the checksum matches and no byte is left over. A payload that
+    /// fails to decode is hashed to its end, so damage is told apart from a layout this
+    /// build cannot read.
+    pub fn decode<T: DeserializeOwned>(self) -> Result<T, PayloadError> {
+        use std::io::Read;
+        let len = self.header.payload_len;
+        let mut reader = Hashing { inner: std::io::BufReader::with_capacity(1 << 16, self.file.take(len)), hash: Xxh64::new(0), read: 0 };
+        let value = ciborium::de::from_reader::<T, _>(&mut reader);
+        let consumed = reader.read;
+        let rest = std::io::copy(&mut reader, &mut std::io::sink())
+            .map_err(|e| PayloadError::Damaged(format!("cannot read the payload: {e}; check the file and the disk")))?;
+        if reader.read != len {
+            return Err(PayloadError::Damaged(format!("truncated while reading: {} of {len} payload bytes; {FILE_DAMAGED}", reader.read)));
+        }
+        let found = reader.hash.finish();
+        if found != self.header.checksum {
+            return Err(PayloadError::Damaged(checksum_mismatch(self.header.checksum, found)));
+        }
+        let value = value.map_err(|e| PayloadError::Invalid(describe(e, len as usize)))?;
+        if rest > 0 {
+            return Err(PayloadError::Invalid(format!("{rest} bytes left after the encoded value (of {consumed} read)")));
+        }
+        Ok(value)
+    }
+}
+
+/// A reader that hashes what passes through it.
+struct Hashing<R> {
+    inner: R,
+    hash: Xxh64,
+    read: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for Hashing<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.hash.update(&buf[..n]);
+        self.read += n as u64;
+        Ok(n)
+    }
 }
 
 /// Encodes `value` as CBOR.
@@ -281,53 +397,101 @@ fn merge(acc: u64, val: u64) -> u64 {
 ///
 /// Chosen over FNV-1a for speed (four independent lanes of 8-byte words: several GB/s, so
 /// hashing a 300 MB checkpoint costs a small fraction of encoding it) with full avalanche,
-/// so any flipped bit changes the sum.
+/// so any flipped bit changes the sum. [`Xxh64`] gives the same sum in pieces.
 pub fn xxh64(bytes: &[u8], seed: u64) -> u64 {
-    let word = |b: &[u8]| {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(&b[..8]);
-        u64::from_le_bytes(a)
-    };
-    let len = bytes.len() as u64;
-    let mut rest = bytes;
-    let mut h = if bytes.len() >= 32 {
-        let mut v = [seed.wrapping_add(P1).wrapping_add(P2), seed.wrapping_add(P2), seed, seed.wrapping_sub(P1)];
-        let mut stripes = rest.chunks_exact(32);
+    let mut h = Xxh64::new(seed);
+    h.update(bytes);
+    h.finish()
+}
+
+fn word(b: &[u8]) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[..8]);
+    u64::from_le_bytes(a)
+}
+
+/// [`xxh64`] fed in pieces, for a payload read from disk: the four lanes run over
+/// 32-byte stripes, and up to 31 bytes wait in `pending` for the next piece.
+#[derive(Clone, Debug)]
+pub struct Xxh64 {
+    seed: u64,
+    lanes: [u64; 4],
+    pending: [u8; 32],
+    npending: usize,
+    len: u64,
+}
+
+impl Xxh64 {
+    /// A hasher with nothing fed yet.
+    pub fn new(seed: u64) -> Self {
+        let lanes = [seed.wrapping_add(P1).wrapping_add(P2), seed.wrapping_add(P2), seed, seed.wrapping_sub(P1)];
+        Xxh64 { seed, lanes, pending: [0; 32], npending: 0, len: 0 }
+    }
+
+    fn stripe(&mut self, s: &[u8]) {
+        for (k, v) in self.lanes.iter_mut().enumerate() {
+            *v = round(*v, word(&s[8 * k..]));
+        }
+    }
+
+    /// Feeds the next `bytes`.
+    pub fn update(&mut self, mut bytes: &[u8]) {
+        self.len += bytes.len() as u64;
+        if self.npending > 0 {
+            let take = (32 - self.npending).min(bytes.len());
+            self.pending[self.npending..self.npending + take].copy_from_slice(&bytes[..take]);
+            self.npending += take;
+            bytes = &bytes[take..];
+            if self.npending < 32 {
+                return;
+            }
+            let full = self.pending;
+            self.stripe(&full);
+            self.npending = 0;
+        }
+        let mut stripes = bytes.chunks_exact(32);
         for s in &mut stripes {
-            v[0] = round(v[0], word(&s[0..]));
-            v[1] = round(v[1], word(&s[8..]));
-            v[2] = round(v[2], word(&s[16..]));
-            v[3] = round(v[3], word(&s[24..]));
+            self.stripe(s);
         }
-        rest = stripes.remainder();
-        let mut h =
-            v[0].rotate_left(1).wrapping_add(v[1].rotate_left(7)).wrapping_add(v[2].rotate_left(12)).wrapping_add(v[3].rotate_left(18));
-        for x in v {
-            h = merge(h, x);
+        let rest = stripes.remainder();
+        self.pending[..rest.len()].copy_from_slice(rest);
+        self.npending = rest.len();
+    }
+
+    /// The sum of everything fed.
+    pub fn finish(&self) -> u64 {
+        let v = self.lanes;
+        let mut h = if self.len >= 32 {
+            let mut h =
+                v[0].rotate_left(1).wrapping_add(v[1].rotate_left(7)).wrapping_add(v[2].rotate_left(12)).wrapping_add(v[3].rotate_left(18));
+            for x in v {
+                h = merge(h, x);
+            }
+            h
+        } else {
+            self.seed.wrapping_add(P5)
+        };
+        h = h.wrapping_add(self.len);
+        let mut rest = &self.pending[..self.npending];
+        while rest.len() >= 8 {
+            h = (h ^ round(0, word(rest))).rotate_left(27).wrapping_mul(P1).wrapping_add(P4);
+            rest = &rest[8..];
         }
-        h
-    } else {
-        seed.wrapping_add(P5)
-    };
-    h = h.wrapping_add(len);
-    while rest.len() >= 8 {
-        h = (h ^ round(0, word(rest))).rotate_left(27).wrapping_mul(P1).wrapping_add(P4);
-        rest = &rest[8..];
+        if rest.len() >= 4 {
+            let mut a = [0u8; 4];
+            a.copy_from_slice(&rest[..4]);
+            h = (h ^ (u32::from_le_bytes(a) as u64).wrapping_mul(P1)).rotate_left(23).wrapping_mul(P2).wrapping_add(P3);
+            rest = &rest[4..];
+        }
+        for &b in rest {
+            h = (h ^ (b as u64).wrapping_mul(P5)).rotate_left(11).wrapping_mul(P1);
+        }
+        h ^= h >> 33;
+        h = h.wrapping_mul(P2);
+        h ^= h >> 29;
+        h = h.wrapping_mul(P3);
+        h ^ (h >> 32)
     }
-    if rest.len() >= 4 {
-        let mut a = [0u8; 4];
-        a.copy_from_slice(&rest[..4]);
-        h = (h ^ (u32::from_le_bytes(a) as u64).wrapping_mul(P1)).rotate_left(23).wrapping_mul(P2).wrapping_add(P3);
-        rest = &rest[4..];
-    }
-    for &b in rest {
-        h = (h ^ (b as u64).wrapping_mul(P5)).rotate_left(11).wrapping_mul(P1);
-    }
-    h ^= h >> 33;
-    h = h.wrapping_mul(P2);
-    h ^= h >> 29;
-    h = h.wrapping_mul(P3);
-    h ^ (h >> 32)
 }
 
 #[cfg(test)]
@@ -342,6 +506,59 @@ mod tests {
         // 71 bytes: the four-lane loop, the 8-, 4- and 1-byte tails.
         let long = b"This code is derived from software contributed to The DragonFly Project";
         assert_eq!(xxh64(long, 0x4d61_7474_446c_6c6e), 0x103c_241e_eddc_8d32);
+    }
+
+    #[test]
+    fn xxh64_in_pieces_is_xxh64_at_once() {
+        let bytes: Vec<u8> = (0..200u32).map(|k| (k * 37 % 251) as u8).collect();
+        for len in [0, 1, 31, 32, 33, 63, 64, 65, 200] {
+            let whole = xxh64(&bytes[..len], 9);
+            for cut in [1, 3, 8, 31, 32, 33, 50] {
+                let mut h = Xxh64::new(9);
+                for piece in bytes[..len].chunks(cut) {
+                    h.update(piece);
+                }
+                assert_eq!(h.finish(), whole, "{len} bytes fed {cut} at a time");
+            }
+        }
+    }
+
+    #[test]
+    fn a_file_is_refused_whole_as_its_bytes_are() {
+        let dir = std::env::temp_dir().join(format!("ckpt-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.bin");
+        let payload = encode(&(vec![1.25f64; 3000], "x")).unwrap();
+        let file = seal(3, &payload);
+        let read = |bytes: &[u8]| -> Result<(Vec<f64>, String), String> {
+            std::fs::write(&path, bytes).unwrap();
+            let f = CheckpointFile::open_file(&path)?;
+            f.decode().map_err(|e| match e {
+                PayloadError::Damaged(m) | PayloadError::Invalid(m) => m,
+            })
+        };
+        assert_eq!(read(&file).unwrap().0.len(), 3000);
+        // The same verdict as `open` on the bytes in memory, for a flip and a cut anywhere.
+        for k in (0..file.len()).step_by(97).chain([0, 20, 47, 48, file.len() - 1]) {
+            let mut bad = file.clone();
+            bad[k] ^= 0x04;
+            let (mem, disk) = (open(&bad).map(|_| ()), read(&bad).map(|_| ()));
+            assert!(mem.is_err() && disk.is_err(), "a flip at byte {k}: in memory {mem:?}, from disk {disk:?}");
+        }
+        for cut in [0, 5, 8, 47, 48, 100, file.len() - 1] {
+            assert_eq!(read(&file[..cut]).unwrap_err(), open(&file[..cut]).unwrap_err(), "a cut at {cut}");
+        }
+        // A payload that decodes but is not the value asked for: told apart from damage.
+        std::fs::write(&path, seal(3, &encode(&"text").unwrap())).unwrap();
+        let e = CheckpointFile::open_file(&path).unwrap().decode::<Vec<f64>>().unwrap_err();
+        assert!(matches!(e, PayloadError::Invalid(_)), "{e:?}");
+        // Trailing bytes inside the announced payload.
+        let mut long = encode(&vec![1.0f64]).unwrap();
+        long.push(0);
+        std::fs::write(&path, seal(3, &long)).unwrap();
+        let e = CheckpointFile::open_file(&path).unwrap().decode::<Vec<f64>>().unwrap_err();
+        assert!(matches!(&e, PayloadError::Invalid(m) if m.contains("1 bytes left")), "{e:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -99,8 +99,10 @@ impl Simulation {
 
     fn restore_from(&mut self, path: &Path, same_scene: bool) -> Result<(), RunError> {
         let err = |m: String| RunError::Checkpoint { path: path.display().to_string(), message: m };
-        let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}; check the path and permissions")))?;
-        let (header, payload) = format::open(&bytes).map_err(err)?;
+        // Decoded straight from the file: its bytes are never all in memory beside the
+        // state they hold and the simulation's own.
+        let file = format::CheckpointFile::open_file(path).map_err(err)?;
+        let header = *file.header();
         if same_scene && header.scene_hash != self.scene.hash() {
             return Err(err(format!(
                 "was written by a different scene (hash {:016x}, this scene {:016x}); resume with the scene that wrote it",
@@ -108,10 +110,12 @@ impl Simulation {
                 self.scene.hash()
             )));
         }
-        let c: Checkpoint = format::decode(payload).map_err(|e| {
-            err(format!("the payload does not decode as a checkpoint of format version {}: {e}; {DAMAGED}", format::VERSION))
+        let c: Checkpoint = file.decode().map_err(|e| match e {
+            format::PayloadError::Damaged(m) => err(m),
+            format::PayloadError::Invalid(e) => {
+                err(format!("the payload does not decode as a checkpoint of format version {}: {e}; {DAMAGED}", format::VERSION))
+            }
         })?;
-        drop(bytes);
         // A branch's laws may reach further or less far (another surface energy): its
         // pair list is rebuilt with this scene's reach once the state is in.
         let reach = self.search.reach;
