@@ -71,7 +71,7 @@ fn bond_steps(c: &mut Criterion) {
         g.bench_function(format!("bond_step_block_{}_threads", threads), |b| {
             b.iter(|| {
                 step += 1;
-                let ctx = StepContext { step, time: step as f64 * 1e-8, dt: 1e-8, spring_dt: 1e-8 };
+                let ctx = StepContext { step, time: step as f64 * 1e-8, dt: 1e-8, spring_dt: 1e-8, vel_pred: &[], omega_pred: &[] };
                 pool.install(|| {
                     set.add_forces(&ctx, &p, &mut f, &mut t).expect("forces");
                     set.after_step(&ctx, &p).expect("after step");

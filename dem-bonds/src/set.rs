@@ -1222,7 +1222,7 @@ mod tests {
                     p.vel[i] = omega.cross(&p.pos[i]);
                     p.omega[i] = omega;
                 }
-                let ctx = StepContext { step: s as u64, time: s as f64 * dt, dt, spring_dt: dt };
+                let ctx = StepContext { step: s as u64, time: s as f64 * dt, dt, spring_dt: dt, vel_pred: &[], omega_pred: &[] };
                 set.add_forces(&ctx, &p, &mut f, &mut t).unwrap();
                 set.after_step(&ctx, &p).unwrap();
             }

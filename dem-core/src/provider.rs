@@ -10,7 +10,7 @@ pub use crate::checkpoint_format::ProviderState;
 
 /// Where a step stands, for providers.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepContext {
+pub struct StepContext<'a> {
     /// Step number being computed (1 for the first step).
     pub step: u64,
     /// Time at the end of the step [s].
@@ -24,6 +24,13 @@ pub struct StepContext {
     /// books losses and work only from calls with `spring_dt > 0` (bonds commit theirs
     /// in `after_step`, which fixed-state calls never reach).
     pub spring_dt: f64,
+    /// Velocities predicted at the force time from the last step's total force,
+    /// v + F dt / 2m (the core's pairs use them for dashpots and spring increments),
+    /// one per particle; empty where there is no prediction (a provider's own tests),
+    /// and then the velocities themselves stand in.
+    pub vel_pred: &'a [Vec3],
+    /// Angular velocities predicted at the force time, as `vel_pred`.
+    pub omega_pred: &'a [Vec3],
 }
 
 /// Energy held, lost and put in by a provider, for the energy budget [J].

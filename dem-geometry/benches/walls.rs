@@ -16,7 +16,8 @@ fn mesh_bed(c: &mut Criterion) {
     let particles = sim.particles().clone();
     let mut force = vec![Vec3::zeros(); particles.len()];
     let mut torque = vec![Vec3::zeros(); particles.len()];
-    let ctx = StepContext { step: sim.step_count() + 1, time: sim.time(), dt: sim.dt(), spring_dt: sim.dt() };
+    let ctx =
+        StepContext { step: sim.step_count() + 1, time: sim.time(), dt: sim.dt(), spring_dt: sim.dt(), vel_pred: &[], omega_pred: &[] };
     let walls = &mut sim.providers_mut()[0];
     // On one thread, like the full step above.
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");

@@ -592,8 +592,6 @@ struct Acc {
 struct State {
     poses: Vec<Pose>,
     hist: Vec<Vec<Hist>>,
-    prev_force: Vec<Vec3>,
-    prev_torque: Vec<Vec3>,
     energy: ProviderEnergy,
     last_step: u64,
     loads: Vec<LoadCell>,
@@ -622,14 +620,11 @@ struct State {
 ///
 /// Velocities: positions and the elastic/history terms use the step's half-kicked
 /// velocities; dashpots and energy booking use the velocities predicted at the force time
-/// from the last step's total force (v + F dt / 2m), as the core does for pairs.
+/// from the last step's total force (v + F dt / 2m), the core's prediction
+/// ([`StepContext::vel_pred`]), as for pairs.
 pub struct Walls {
     walls: Vec<WallRt>,
     hist: Vec<Vec<Hist>>,
-    /// Total force and torque on each particle at the end of the last step, to predict
-    /// the velocities at the force time as the core does for pairs.
-    prev_force: Vec<Vec3>,
-    prev_torque: Vec<Vec3>,
     energy: ProviderEnergy,
     last_step: u64,
     loads: Vec<LoadCell>,
@@ -744,8 +739,6 @@ impl Walls {
             loads: vec![LoadCell::default(); rts.len()],
             walls: rts,
             hist: vec![Vec::new(); p.len()],
-            prev_force: Vec::new(),
-            prev_torque: Vec::new(),
             energy: ProviderEnergy::default(),
             last_step: 0,
             record_every: 0,
@@ -836,7 +829,7 @@ fn particle_walls(
     p: &Particles,
     i: usize,
     ctx: &StepContext,
-    pred: Option<(&Vec3, &Vec3)>,
+    pred: Option<(Vec3, Vec3)>,
     f: &mut Vec3,
     tq: &mut Vec3,
     hist: &mut Vec<Hist>,
@@ -851,10 +844,7 @@ fn particle_walls(
     let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
-    let predict = || match pred {
-        Some((fp, tp)) => (p.vel[i] + fp * (p.inv_mass[i] * 0.5 * dt), p.omega[i] + tp * (p.inv_inertia[i] * 0.5 * dt)),
-        None => (p.vel[i], p.omega[i]),
-    };
+    let predict = || pred.unwrap_or((p.vel[i], p.omega[i]));
     let mut prediction = None;
     for h in hist.iter_mut() {
         h.used = false;
@@ -955,10 +945,6 @@ impl ForceProvider for Walls {
         self.near = None;
         let old = std::mem::take(&mut self.hist);
         self.hist = order.iter().map(|&o| old.get(o as usize).cloned().unwrap_or_default()).collect();
-        if self.prev_force.len() == order.len() {
-            self.prev_force = order.iter().map(|&o| self.prev_force[o as usize]).collect();
-            self.prev_torque = order.iter().map(|&o| self.prev_torque[o as usize]).collect();
-        }
     }
 
     /// Marks the particles that may reach a wall before the next list build, or before
@@ -1015,8 +1001,8 @@ impl ForceProvider for Walls {
         let nw = self.walls.len();
         let walls = &self.walls;
         let dt = ctx.dt;
-        let have_pred = self.prev_force.len() == n;
-        let (pf, pt) = (&self.prev_force, &self.prev_torque);
+        let (vp, wp) = (ctx.vel_pred, ctx.omega_pred);
+        let have_pred = vp.len() == n && wp.len() == n;
         let zero = Acc { force: vec![Vec3::zeros(); nw], torque: vec![Vec3::zeros(); nw], contacts: vec![0; nw], ..Default::default() };
         // When every wall is a plane with a contact-only law, a particle without wall
         // history that is farther than its radius from every plane has nothing to do:
@@ -1051,7 +1037,7 @@ impl ForceProvider for Walls {
                             continue;
                         }
                     }
-                    let pred = if have_pred { Some((&pf[i], &pt[i])) } else { None };
+                    let pred = if have_pred { Some((vp[i], wp[i])) } else { None };
                     particle_walls(walls, particles, i, ctx, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
                 }
                 acc
@@ -1082,9 +1068,7 @@ impl ForceProvider for Walls {
         Ok(())
     }
 
-    fn after_step(&mut self, ctx: &StepContext, particles: &Particles) -> Result<(), RunError> {
-        self.prev_force.clone_from(&particles.force);
-        self.prev_torque.clone_from(&particles.torque);
+    fn after_step(&mut self, ctx: &StepContext, _particles: &Particles) -> Result<(), RunError> {
         for (k, w) in self.walls.iter_mut().enumerate() {
             w.wall.motion.servo_update(&mut w.pose, &self.loads[k].force);
         }
@@ -1174,8 +1158,6 @@ impl ForceProvider for Walls {
         let s = State {
             poses: self.walls.iter().map(|w| w.pose).collect(),
             hist: self.hist.clone(),
-            prev_force: self.prev_force.clone(),
-            prev_torque: self.prev_torque.clone(),
             energy: self.energy,
             last_step: self.last_step,
             loads: self.loads.clone(),
@@ -1219,17 +1201,6 @@ impl ForceProvider for Walls {
                 ));
             }
         }
-        for (name, v) in [("prev_force", &s.prev_force), ("prev_torque", &s.prev_torque)] {
-            if !(v.is_empty() || v.len() == n) || !v.iter().all(finite) {
-                return Err(format!(
-                    "walls `{name}` holds {} values for {n} particles or a value that is not finite: the checkpoint is damaged",
-                    v.len()
-                ));
-            }
-        }
-        if s.prev_force.len() != s.prev_torque.len() {
-            return Err("walls `prev_force` and `prev_torque` differ in length: the checkpoint is damaged".into());
-        }
         if ![s.energy.stored, s.energy.dissipated, s.energy.work_in].iter().all(|x| x.is_finite()) {
             return Err("walls energy is not finite: the checkpoint is damaged".into());
         }
@@ -1246,8 +1217,6 @@ impl ForceProvider for Walls {
         // Which particles are near is known again at the next list build.
         self.near = None;
         self.hist = s.hist;
-        self.prev_force = s.prev_force;
-        self.prev_torque = s.prev_torque;
         self.energy = s.energy;
         self.last_step = s.last_step;
         self.loads = s.loads;

@@ -77,7 +77,14 @@ impl Simulation {
         }
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
-        let ctx = StepContext { step: self.step + 1, time: self.time + self.dt, dt: self.dt, spring_dt: springs.dt(self.dt) };
+        let ctx = StepContext {
+            step: self.step + 1,
+            time: self.time + self.dt,
+            dt: self.dt,
+            spring_dt: springs.dt(self.dt),
+            vel_pred: &self.vel_pred,
+            omega_pred: &self.omega_pred,
+        };
         let mut failed = Ok(());
         for prov in self.providers.iter_mut() {
             failed = prov.add_forces(&ctx, &self.particles, &mut force, &mut torque);
@@ -222,7 +229,8 @@ impl Simulation {
         tm.steps += 1;
         self.step += 1;
         self.time += dt;
-        let ctx = StepContext { step: self.step, time: self.time, dt, spring_dt: dt };
+        let ctx =
+            StepContext { step: self.step, time: self.time, dt, spring_dt: dt, vel_pred: &self.vel_pred, omega_pred: &self.omega_pred };
         for prov in self.providers.iter_mut() {
             prov.after_step(&ctx, &self.particles)?;
         }
