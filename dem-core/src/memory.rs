@@ -39,3 +39,31 @@ pub fn return_freed_arrays_to_the_system() -> bool {
         false
     }
 }
+
+/// Returns to the system the pages of freed small blocks that glibc's heap keeps
+/// (`malloc_trim`). Building the five-plane bed (20,412 spheres) and adding its walls
+/// leaves 1.5 MB of them, which stay resident beside everything allocated later; a
+/// restore calls this before it decodes the checkpoint, which lowers that run's peak
+/// from 19.6 to 18.2 MB and its resident size from 16.5 to 15.0 MB. Cheap (one walk of
+/// the free lists). Returns whether some memory was released (always false where the
+/// C library is not glibc).
+///
+/// ```
+/// let v: Vec<Vec<u8>> = (0..1000).map(|k| vec![0u8; 1000 + k]).collect();
+/// drop(v);
+/// let _ = dem_core::memory::release_free_heap_pages();
+/// ```
+pub fn release_free_heap_pages() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        unsafe extern "C" {
+            fn malloc_trim(pad: usize) -> i32;
+        }
+        // SAFETY: malloc_trim takes a size and only returns free pages to the system.
+        unsafe { malloc_trim(0) == 1 }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
+}

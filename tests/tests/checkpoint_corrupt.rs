@@ -97,6 +97,18 @@ fn check_corpus(sim: &mut Simulation, path: &Path, cases: Vec<(&str, Vec<u8>, &s
     assert!(failures.is_empty(), "{} of {} cases wrong:\n{}", failures.len(), cases.len(), failures.join("\n"));
 }
 
+/// `sim` holds the same pairs as `twin` and runs 100 steps to the same bits.
+fn assert_runs_as(sim: &mut Simulation, twin: &mut Simulation) {
+    assert_eq!(sim.neighbour_search().list, twin.neighbour_search().list, "the pair list");
+    sim.run_steps(100).unwrap();
+    twin.run_steps(100).unwrap();
+    let bits = |s: &Simulation| {
+        let p = s.particles();
+        p.pos.iter().chain(&p.vel).chain(&p.omega).flat_map(|v| v.iter().map(|x| x.to_bits())).collect::<Vec<_>>()
+    };
+    assert_eq!(bits(sim), bits(twin), "positions and velocities after 100 steps");
+}
+
 #[test]
 fn corrupted_checkpoints_are_refused_with_the_reason() {
     let dir = scratch("corpus");
@@ -208,6 +220,9 @@ fn corrupted_checkpoints_are_refused_with_the_reason() {
     ];
     assert!(cases.len() >= 20);
     check_corpus(&mut b, &path, cases);
+    // A refused restore frees and remakes what a simulation that has not stepped derives
+    // from its particles: b still runs as an untouched twin does, bit for bit.
+    assert_runs_as(&mut b, &mut simulation(&scene));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -243,6 +258,7 @@ fn corrupted_bond_states_are_refused_with_the_reason() {
         ("unreadable bond state", real.edit(|v| *at(v, "providers.0") = Value::Bytes(vec![0xff])), "not a bond checkpoint"),
     ];
     check_corpus(&mut b, &path, cases);
+    assert_runs_as(&mut b, &mut bonded(&bodies, 2e-8, 1, worked_params(), 0.1).0);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -110,17 +110,47 @@ impl Simulation {
                 self.scene.hash()
             )));
         }
-        let c: Checkpoint = file.decode().map_err(|e| match e {
-            format::PayloadError::Damaged(m) => err(m),
-            format::PayloadError::Invalid(e) => {
-                err(format!("the payload does not decode as a checkpoint of format version {}: {e}; {DAMAGED}", format::VERSION))
+        // A simulation that has not stepped holds no contact history: its pair list and
+        // predicted velocities are functions of its particles, as `from_scene` made them.
+        // They are freed while the checkpoint decodes (the five-plane bed: 1.8 MB less
+        // at the restore's peak) and made again, with the forces, only if it fails.
+        let fresh = self.step == 0 && self.state.iter().all(|&x| x == 0.0);
+        let builds = self.search.builds;
+        if fresh {
+            self.free_derived_state();
+        }
+        crate::memory::release_free_heap_pages();
+        let checked = file
+            .decode::<Checkpoint>()
+            .map_err(|e| match e {
+                format::PayloadError::Damaged(m) => m,
+                format::PayloadError::Invalid(e) => {
+                    format!("the payload does not decode as a checkpoint of format version {}: {e}; {DAMAGED}", format::VERSION)
+                }
+            })
+            .and_then(|c| {
+                self.check_checkpoint(&c, same_scene).map_err(|m| format!("{m}; {DAMAGED}"))?;
+                self.restore_provider_states(&c)?;
+                Ok(c)
+            });
+        let c = match checked {
+            Ok(c) => c,
+            Err(m) => {
+                if fresh {
+                    let pool = self.pool.clone();
+                    let again = pool.install(|| {
+                        self.rebuild(None).map_err(|e| e.to_string())?;
+                        self.compute_forces(false).map_err(|e| e.to_string())
+                    });
+                    self.search.builds = builds;
+                    again.map_err(|e| err(format!("{m}; and setting the simulation up again after it failed: {e}")))?;
+                }
+                return Err(err(m));
             }
-        })?;
+        };
         // A branch's laws may reach further or less far (another surface energy): its
         // pair list is rebuilt with this scene's reach once the state is in.
         let reach = self.search.reach;
-        self.check_checkpoint(&c, same_scene).map_err(|m| err(format!("{m}; {DAMAGED}")))?;
-        self.restore_provider_states(&c).map_err(err)?;
         self.commit_checkpoint(c);
         if self.search.reach != reach {
             self.search.reach = reach;
@@ -129,6 +159,19 @@ impl Simulation {
             self.next_far = None;
         }
         Ok(())
+    }
+
+    /// Frees the pair list, its histories and marks, the schedule and the predicted
+    /// velocities of a simulation that has not stepped (see `restore_from`).
+    fn free_derived_state(&mut self) {
+        self.search.list = Default::default();
+        self.search.ref_pos = Vec::new();
+        self.state = Vec::new();
+        self.touch = Vec::new();
+        self.schedule = Schedule::default();
+        self.vel_pred = Vec::new();
+        self.omega_pred = Vec::new();
+        self.next_far = None;
     }
 
     /// Restores every provider from its state, for the restored particles; if one refuses,
