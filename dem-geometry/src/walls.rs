@@ -1015,6 +1015,7 @@ impl ForceProvider for Walls {
             .zip(torque.par_chunks_mut(CHUNK))
             .zip(self.hist.par_chunks_mut(CHUNK))
             .enumerate()
+            .with_max_len(1)
             .map(|(b, ((fs, ts), hs))| {
                 let mut acc = zero.clone();
                 let mut buf = Vec::new();

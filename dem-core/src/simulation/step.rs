@@ -116,6 +116,7 @@ impl Simulation {
                 .zip(p.vel.par_chunks_mut(BLOCK))
                 .zip(p.omega.par_chunks_mut(BLOCK))
                 .enumerate()
+                .with_max_len(1)
                 .map(|(b, (((fs, ts), vs), ws))| {
                     let rows = b * BLOCK..b * BLOCK + fs.len();
                     let reference = if complete { &reference[rows.clone()] } else { &[][..] };
