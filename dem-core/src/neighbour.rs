@@ -265,83 +265,88 @@ impl NeighbourSearch {
         let extra = self.reach + self.skin;
         let dims = grid.dims;
         let periodic = domain.any_periodic();
-        let rows: Vec<BlockRows> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let mut lens = Vec::with_capacity(BLOCK);
-                let mut nb: Vec<(u32, u8)> = Vec::with_capacity(BLOCK * 8);
-                let mut cells = [0usize; 27];
-                for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
-                    let before = nb.len();
-                    let ci = grid.cell_of(&pos[i]);
-                    let mut ncells = 0;
-                    for dz in -1i64..=1 {
-                        for dy in -1i64..=1 {
-                            for dx in -1i64..=1 {
-                                let mut c = [0usize; 3];
-                                let mut ok = true;
-                                for (a, d) in [dx, dy, dz].into_iter().enumerate() {
-                                    let v = ci[a] as i64 + d;
-                                    let m = dims[a] as i64;
-                                    if grid.periodic[a] {
-                                        c[a] = v.rem_euclid(m) as usize;
-                                    } else if v < 0 || v >= m {
-                                        ok = false;
-                                    } else {
-                                        c[a] = v as usize;
-                                    }
+        let block_rows = |b: usize| -> BlockRows {
+            let mut lens = Vec::with_capacity(BLOCK);
+            let mut nb: Vec<(u32, u8)> = Vec::with_capacity(BLOCK * 8);
+            let mut cells = [0usize; 27];
+            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                let before = nb.len();
+                let ci = grid.cell_of(&pos[i]);
+                let mut ncells = 0;
+                for dz in -1i64..=1 {
+                    for dy in -1i64..=1 {
+                        for dx in -1i64..=1 {
+                            let mut c = [0usize; 3];
+                            let mut ok = true;
+                            for (a, d) in [dx, dy, dz].into_iter().enumerate() {
+                                let v = ci[a] as i64 + d;
+                                let m = dims[a] as i64;
+                                if grid.periodic[a] {
+                                    c[a] = v.rem_euclid(m) as usize;
+                                } else if v < 0 || v >= m {
+                                    ok = false;
+                                } else {
+                                    c[a] = v as usize;
                                 }
-                                if ok {
-                                    cells[ncells] = grid.flat(c);
-                                    ncells += 1;
-                                }
+                            }
+                            if ok {
+                                cells[ncells] = grid.flat(c);
+                                ncells += 1;
                             }
                         }
                     }
-                    let cells = &mut cells[..ncells];
-                    cells.sort_unstable();
-                    let mut last = usize::MAX;
-                    for &c in cells.iter() {
-                        if c == last {
+                }
+                let cells = &mut cells[..ncells];
+                cells.sort_unstable();
+                let mut last = usize::MAX;
+                for &c in cells.iter() {
+                    if c == last {
+                        continue;
+                    }
+                    last = c;
+                    for j in grid.start[c]..grid.start[c + 1] {
+                        let j = j as usize;
+                        if j <= i || (frozen[i] && frozen[j]) {
                             continue;
                         }
-                        last = c;
-                        for j in grid.start[c]..grid.start[c + 1] {
-                            let j = j as usize;
-                            if j <= i || (frozen[i] && frozen[j]) {
-                                continue;
-                            }
-                            let raw = pos[i] - pos[j];
-                            let mut d = raw;
-                            if periodic {
-                                domain.minimum_image(&mut d);
-                            }
-                            let cut = radius[i] + radius[j] + extra;
-                            if d.norm_squared() < cut * cut {
-                                nb.push((j as u32, domain.image_code(&raw, &d)));
-                            }
+                        let raw = pos[i] - pos[j];
+                        let mut d = raw;
+                        if periodic {
+                            domain.minimum_image(&mut d);
+                        }
+                        let cut = radius[i] + radius[j] + extra;
+                        if d.norm_squared() < cut * cut {
+                            nb.push((j as u32, domain.image_code(&raw, &d)));
                         }
                     }
-                    nb[before..].sort_unstable();
-                    lens.push((nb.len() - before) as u32);
                 }
-                (lens, nb)
-            })
-            .collect();
+                nb[before..].sort_unstable();
+                lens.push((nb.len() - before) as u32);
+            }
+            (lens, nb)
+        };
         let list = &mut self.list;
         list.offsets.clear();
         list.offsets.reserve(n + 1);
         list.offsets.push(0);
         list.neighbours.clear();
         list.images.clear();
-        for (lens, nb) in &rows {
-            for &l in lens {
-                let last = *list.offsets.last().unwrap();
-                list.offsets.push(last + l);
-            }
-            list.neighbours.extend(nb.iter().map(|p| p.0));
-            if periodic {
-                list.images.extend(nb.iter().map(|p| p.1));
+        // A few blocks per thread at a time, each group appended before the next is
+        // found: the blocks' rows are never all held beside the list (on the five-plane
+        // bed they were 0.7 MB of a rebuild's memory peak).
+        let blocks = n.div_ceil(BLOCK);
+        let group = 4 * rayon::current_num_threads().max(1);
+        for first in (0..blocks).step_by(group) {
+            let rows: Vec<BlockRows> = (first..(first + group).min(blocks)).into_par_iter().map(block_rows).collect();
+            for (lens, nb) in &rows {
+                for &l in lens {
+                    let last = *list.offsets.last().unwrap();
+                    list.offsets.push(last + l);
+                }
+                list.neighbours.extend(nb.iter().map(|p| p.0));
+                if periodic {
+                    list.images.extend(nb.iter().map(|p| p.1));
+                }
             }
         }
         self.ref_pos.clear();
