@@ -42,10 +42,11 @@ pub fn return_freed_arrays_to_the_system() -> bool {
 
 /// Returns to the system the pages of freed small blocks that glibc's heap keeps
 /// (`malloc_trim`). Building the five-plane bed (20,412 spheres) and adding its walls
-/// leaves 1.5 MB of them, which stay resident beside everything allocated later; a
-/// restore calls this before it decodes the checkpoint, which lowers that run's peak
-/// from 19.6 to 18.2 MB and its resident size from 16.5 to 15.0 MB. Cheap (one walk of
-/// the free lists). Returns whether some memory was released (always false where the
+/// leaves 1.5 MB of them, which stay resident beside everything allocated later. A
+/// restore calls this before it decodes the checkpoint (that run's peak 19.6 -> 18.2
+/// MB, its resident size 16.5 -> 15.0 MB), and every pair-list rebuild after it has
+/// freed its temporaries. Cheap (one walk of the free lists; 2,600 rebuilds of the
+/// pile set-up showed no cost). Returns whether some memory was released (always false where the
 /// C library is not glibc).
 ///
 /// ```

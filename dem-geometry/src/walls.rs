@@ -844,8 +844,7 @@ fn particle_walls(
     let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
-    let predict = || pred.unwrap_or((p.vel[i], p.omega[i]));
-    let mut prediction = None;
+    let (v_pred, w_pred) = pred.unwrap_or((p.vel[i], p.omega[i]));
     for h in hist.iter_mut() {
         h.used = false;
     }
@@ -896,10 +895,7 @@ fn particle_walls(
                 &w.pose.omega,
                 dt,
             )
-            .with_prediction({
-                let (v_pred, w_pred) = prediction.get_or_insert_with(predict);
-                [v_pred, &vc, w_pred, &w.pose.omega]
-            });
+            .with_prediction([&v_pred, &vc, &w_pred, &w.pose.omega]);
             // A fixed-state evaluation (set-up) holds the springs, and keeps the history
             // as it was where the cap clips a spring for the force (as the pairs do).
             kin.spring_dt = ctx.spring_dt;

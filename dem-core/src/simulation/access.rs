@@ -130,11 +130,7 @@ impl Simulation {
             return Err(ConfigError::invalid("position", format!("{:?}", crate::math::arr3(&x)), "must be finite [m]"));
         }
         self.particles.pos[i] = x;
-        let pool = self.pool.clone();
-        pool.install(|| {
-            self.rebuild(None)?;
-            self.compute_forces(false).map_err(build::provider_error)
-        })
+        self.rebuild_with_forces()
     }
 
     /// The contact law between particle types `a` and `b`.
@@ -173,11 +169,7 @@ impl Simulation {
         self.next_far = None;
         self.vel_pred.clear();
         self.omega_pred.clear();
-        let pool = self.pool.clone();
-        pool.install(|| {
-            self.rebuild(None)?;
-            self.compute_forces(false).map_err(build::provider_error)
-        })
+        self.rebuild_with_forces()
     }
 
     /// Removes the particles for which `remove(index)` holds (their ids are not
@@ -363,11 +355,7 @@ impl Simulation {
         self.vel_pred.clear();
         self.omega_pred.clear();
         self.next_far = None;
-        let pool = self.pool.clone();
-        pool.install(|| {
-            self.rebuild(None)?;
-            self.compute_forces(false).map_err(build::provider_error)
-        })?;
+        self.rebuild_with_forces()?;
         Ok(ids)
     }
 }

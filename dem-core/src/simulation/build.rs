@@ -127,12 +127,7 @@ impl Simulation {
             in_use: present.clone(),
             type_density: type_material.iter().map(|&m| materials.materials()[m].density).collect(),
         };
-        let pool = sim.pool.clone();
-        pool.install(|| {
-            sim.rebuild(None)?;
-            sim.compute_forces(false).map_err(provider_error)?;
-            Ok::<(), ConfigError>(())
-        })?;
+        sim.rebuild_with_forces()?;
         Ok(sim)
     }
 

@@ -137,11 +137,7 @@ impl Simulation {
             Ok(c) => c,
             Err(m) => {
                 if fresh {
-                    let pool = self.pool.clone();
-                    let again = pool.install(|| {
-                        self.rebuild(None).map_err(|e| e.to_string())?;
-                        self.compute_forces(false).map_err(|e| e.to_string())
-                    });
+                    let again = self.rebuild_with_forces();
                     self.search.builds = builds;
                     again.map_err(|e| err(format!("{m}; and setting the simulation up again after it failed: {e}")))?;
                 }

@@ -63,6 +63,17 @@ impl Simulation {
         Ok(())
     }
 
+    /// [`rebuild`](Self::rebuild) and the forces at this fixed state (the springs held),
+    /// on the simulation's threads: the set-up, and what follows a change of particles
+    /// between steps.
+    pub(super) fn rebuild_with_forces(&mut self) -> Result<(), ConfigError> {
+        let pool = self.pool.clone();
+        pool.install(|| {
+            self.rebuild(None)?;
+            self.compute_forces(false).map_err(build::provider_error)
+        })
+    }
+
     /// Every pair of the list with a history: (smaller id, larger id) -> (whether the
     /// pair's first particle has the smaller id, pair index).
     pub(super) fn histories_by_id(&self) -> HashMap<(ParticleId, ParticleId), (bool, usize)> {
