@@ -17,7 +17,7 @@
 //! [`LANES`] at a time through [`ContactBatch`]; any other law goes through its effect
 //! list pair by pair.
 
-use crate::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, PairInput, STATE_SLOTS};
+use crate::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, LaneSources, PairInput, STATE_SLOTS, effective};
 use crate::contact::{ContactKinematics, ContactLaw};
 use crate::integrate::Drift;
 use crate::math::Vec3;
@@ -248,15 +248,6 @@ pub(crate) struct PairData<'a> {
     pub state: &'a mut [f64],
 }
 
-/// The effective radius r_i r_j / (r_i + r_j) and mass 1 / (1/m_i + 1/m_j) of a pair,
-/// in the operations of [`ContactKinematics::between`], so that every path gives the
-/// same bits. Computed per contact: a per-pair array of them, filled at list builds,
-/// was no faster (interleaved runs at 20k and 1M) and held 58 bytes per particle.
-#[inline(always)]
-fn effective(r_i: f64, r_j: f64, inv_mass_i: f64, inv_mass_j: f64) -> (f64, f64) {
-    (r_i * r_j / (r_i + r_j), 1.0 / (inv_mass_i + inv_mass_j))
-}
-
 /// How the rows are cut into blocks, derived from the list at every build.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Schedule {
@@ -342,10 +333,14 @@ pub(crate) struct PairContext<'a> {
     pub reach: f64,
 }
 
-/// Pairs waiting in a batch: (local pair index, i, j) per lane.
+/// Pairs waiting in a batch.
 struct Pending {
     batch: ContactBatch,
-    lanes: [(u32, u32, u32); LANES],
+    /// Each lane's pair, as an index into the block's pair arrays.
+    pair: [u32; LANES],
+    /// Each lane's particles i and j, as indices into the bodies the batch reads.
+    i: [u32; LANES],
+    j: [u32; LANES],
     /// The law whose constants each lane holds.
     lane_law: [u32; LANES],
     len: usize,
@@ -353,7 +348,7 @@ struct Pending {
 
 impl Pending {
     fn new() -> Self {
-        Pending { batch: ContactBatch::default(), lanes: [(0, 0, 0); LANES], lane_law: [u32::MAX; LANES], len: 0 }
+        Pending { batch: ContactBatch::default(), pair: [0; LANES], i: [0; LANES], j: [0; LANES], lane_law: [u32::MAX; LANES], len: 0 }
     }
 }
 
@@ -608,6 +603,25 @@ impl PairContext<'_> {
         assert!(data.state.len() == npairs * SLOTS);
         let (neighbours, images, firsts) = (&self.list.neighbours[..], &self.list.images[..], &self.schedule.firsts[..]);
         let reads_inertia = self.rolling.reads_inertia();
+        let sources = LaneSources {
+            vel: p.vel,
+            omega: p.omega,
+            vel_pred: p.vel_pred,
+            omega_pred: p.omega_pred,
+            radius: p.radius,
+            inv_mass: p.inv_mass,
+            inv_inertia: p.inv_inertia,
+        };
+        // Lanes gathered eight at a time (AVX-512), where the offsets fit the gathers'
+        // 32-bit indices; otherwise filled lane by lane as the contacts are queued (the
+        // batch is evaluated a batch later, once those scalar stores have reached the
+        // cache: vector loads cannot take them from the store buffer).
+        #[cfg(target_arch = "x86_64")]
+        let gathers = crate::contact::batch::simd_level() == crate::contact::batch::SimdLevel::Avx512
+            && 3 * n < i32::MAX as usize
+            && data.state.len() < i32::MAX as usize;
+        #[cfg(not(target_arch = "x86_64"))]
+        let gathers = false;
         // Pairs within the largest reach of a law go to the kernel (0: touching pairs).
         let reach = self.reach;
         // SAFETY (all unchecked reads below): k lies in a range checked below against the
@@ -681,47 +695,75 @@ impl PairContext<'_> {
                     pending.batch.set_params(l, params);
                     pending.lane_law[l] = li;
                 }
-                let (r_i, r_j) = (at_f(p.radius, i), at_f(p.radius, j));
-                let (r_eff, m_eff) = effective(r_i, r_j, at_f(p.inv_mass, i), at_f(p.inv_mass, j));
-                let input = PairInput {
-                    delta: d,
-                    r_i,
-                    r_j,
-                    r_eff,
-                    m_eff,
-                    inv_inertia_sum: if reads_inertia { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
-                    dv: at(p.vel, i) - at(p.vel, j),
-                    w_i: at(p.omega, i),
-                    w_j: at(p.omega, j),
-                    dv_pred: at(p.vel_pred, i) - at(p.vel_pred, j),
-                    w_i_pred: at(p.omega_pred, i),
-                    w_j_pred: at(p.omega_pred, j),
-                };
-                let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
-                pending.batch.set_array(l, &input, state);
-                pending.lanes[l] = (lk as u32, gi, gj);
+                if gathers {
+                    // The rest is gathered eight lanes at a time when the batch is flushed.
+                    pending.batch.set_delta(l, &d);
+                } else {
+                    let (r_i, r_j) = (at_f(p.radius, i), at_f(p.radius, j));
+                    let (r_eff, m_eff) = effective(r_i, r_j, at_f(p.inv_mass, i), at_f(p.inv_mass, j));
+                    let input = PairInput {
+                        delta: d,
+                        r_i,
+                        r_j,
+                        r_eff,
+                        m_eff,
+                        inv_inertia_sum: if reads_inertia { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
+                        dv: at(p.vel, i) - at(p.vel, j),
+                        w_i: at(p.omega, i),
+                        w_j: at(p.omega, j),
+                        dv_pred: at(p.vel_pred, i) - at(p.vel_pred, j),
+                        w_i_pred: at(p.omega_pred, i),
+                        w_j_pred: at(p.omega_pred, j),
+                    };
+                    let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
+                    pending.batch.set_array(l, &input, state);
+                }
+                (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
                 pending.len += 1;
                 if pending.len == LANES {
                     cur = 1 - cur;
-                    self.flush_batched::<SLOTS>(&mut queue[cur], data, sink, &mut losses);
+                    self.flush_batched::<SLOTS>(&mut queue[cur], gathers.then_some(&sources), lo, data, sink, &mut losses);
                 }
             }
         }
-        self.flush_batched::<SLOTS>(&mut queue[1 - cur], data, sink, &mut losses);
-        self.flush_batched::<SLOTS>(&mut queue[cur], data, sink, &mut losses);
+        let sources = gathers.then_some(&sources);
+        self.flush_batched::<SLOTS>(&mut queue[1 - cur], sources, lo, data, sink, &mut losses);
+        self.flush_batched::<SLOTS>(&mut queue[cur], sources, lo, data, sink, &mut losses);
         losses.total()
     }
 
-    /// [`flush`](Self::flush) for [`pairs_batched`](Self::pairs_batched).
+    /// [`flush`](Self::flush) for [`pairs_batched`](Self::pairs_batched): with
+    /// `sources`, the lanes are gathered from them first (the queue set only their
+    /// separations). Lane particles are indices into the bodies, which start at
+    /// particle `lo`.
     #[inline(always)]
-    fn flush_batched<const SLOTS: usize>(&self, pending: &mut Pending, data: &mut PairData, sink: &mut Sink, losses: &mut Losses) {
-        if pending.len == 0 {
+    fn flush_batched<const SLOTS: usize>(
+        &self,
+        pending: &mut Pending,
+        sources: Option<&LaneSources>,
+        lo: usize,
+        data: &mut PairData,
+        sink: &mut Sink,
+        losses: &mut Losses,
+    ) {
+        let len = pending.len.min(LANES);
+        if len == 0 {
             return;
         }
         let b = &mut pending.batch;
+        if let Some(sources) = sources {
+            // Lanes left over name the first lane's pair, so every gather reads in bounds.
+            for l in len..LANES {
+                (pending.pair[l], pending.i[l], pending.j[l]) = (pending.pair[0], pending.i[0], pending.j[0]);
+            }
+            // SAFETY: the lanes were queued with pairs of this block's arrays (SLOTS
+            // slots each) and particles of the bodies (`pairs_batched`), whose sizes
+            // `pairs_batched` checked against the gathers' offsets.
+            unsafe { b.gather::<SLOTS>(sources, &pending.i, &pending.j, &pending.pair, data.state, self.rolling.reads_inertia()) };
+        }
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
-        for l in 0..pending.len.min(LANES) {
-            let (lk, i, j) = pending.lanes[l];
+        for l in 0..len {
+            let (lk, i, j) = (pending.pair[l], pending.i[l] as usize + lo, pending.j[l] as usize + lo);
             let lk = lk as usize;
             // SAFETY: the pair index was checked against this block's pair arrays when
             // the lane was filled (`pairs_batched`), where state has SLOTS slots per pair.
@@ -738,7 +780,7 @@ impl PairContext<'_> {
             let v = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
             let f = v(&b.force);
             // SAFETY: i and j are the pair's particles, both in this block's sink.
-            unsafe { sink.add_unchecked(i as usize, j as usize, f, v(&b.torque_i), v(&b.torque_j)) };
+            unsafe { sink.add_unchecked(i, j, f, v(&b.torque_i), v(&b.torque_j)) };
             *touch = touch_value(b.sliding[l]);
             losses.damping += b.damping_loss[l];
             losses.friction += b.friction_loss[l];
@@ -843,7 +885,7 @@ impl PairContext<'_> {
                         pending.lane_law[l] = li as u32;
                     }
                     pending.batch.set(l, &input, &data.state[lk * stride..lk * stride + law.state_len()]);
-                    pending.lanes[l] = (lk as u32, i as u32, j as u32);
+                    (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
                     pending.len += 1;
                     if pending.len == LANES {
                         cur = 1 - cur;
@@ -919,8 +961,8 @@ impl PairContext<'_> {
         let b = &mut pending.batch;
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         let slots = self.rolling.slots();
-        for (l, &(lk, i, j)) in pending.lanes[..pending.len].iter().enumerate() {
-            let lk = lk as usize;
+        for l in 0..pending.len {
+            let (lk, i, j) = (pending.pair[l] as usize, pending.i[l], pending.j[l]);
             let st = &mut data.state[lk * self.stride..lk * self.stride + slots];
             for (c, s) in st.iter_mut().enumerate() {
                 *s = b.state_out[c][l];

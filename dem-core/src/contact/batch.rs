@@ -573,6 +573,39 @@ pub struct PairInput {
     pub w_j_pred: Vec3,
 }
 
+/// The effective radius r_i r_j / (r_i + r_j) and mass 1 / (1/m_i + 1/m_j) of a pair,
+/// in the operations of [`ContactKinematics::between`](crate::contact::ContactKinematics::between),
+/// so that every path gives the same bits. Computed per contact: a per-pair array of
+/// them, filled at list builds, was no faster (interleaved runs at 20k and 1M) and held
+/// 58 bytes per particle.
+#[inline(always)]
+pub(crate) fn effective(r_i: f64, r_j: f64, inv_mass_i: f64, inv_mass_j: f64) -> (f64, f64) {
+    (r_i * r_j / (r_i + r_j), 1.0 / (inv_mass_i + inv_mass_j))
+}
+
+/// The particle arrays a batch's lanes are filled from ([`ContactBatch::gather`]), all
+/// of one length.
+pub(crate) struct LaneSources<'a> {
+    pub vel: &'a [Vec3],
+    pub omega: &'a [Vec3],
+    pub vel_pred: &'a [Vec3],
+    pub omega_pred: &'a [Vec3],
+    pub radius: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+}
+
+impl LaneSources<'_> {
+    /// The number of particles, checked to be that of every array.
+    pub fn len(&self) -> usize {
+        let n = self.vel.len();
+        let vecs = [self.omega.len(), self.vel_pred.len(), self.omega_pred.len()];
+        let scalars = [self.radius.len(), self.inv_mass.len(), self.inv_inertia.len()];
+        assert!(vecs.iter().chain(&scalars).all(|&l| l == n), "every lane source has one entry per particle");
+        n
+    }
+}
+
 type Lanes = [f64; LANES];
 type Lanes3 = [Lanes; 3];
 
@@ -657,8 +690,14 @@ impl ContactBatch {
 
     #[inline(always)]
     fn set_pair(&mut self, l: usize, p: &PairInput) {
+        self.set_delta(l, &p.delta);
+        self.set_bodies(l, p);
+    }
+
+    /// [`set_pair`](Self::set_pair) but for the separation.
+    #[inline(always)]
+    fn set_bodies(&mut self, l: usize, p: &PairInput) {
         for c in 0..3 {
-            self.delta[c][l] = p.delta[c];
             self.dv[c][l] = p.dv[c];
             self.w_i[c][l] = p.w_i[c];
             self.w_j[c][l] = p.w_j[c];
@@ -671,6 +710,73 @@ impl ContactBatch {
         self.r_eff[l] = p.r_eff;
         self.m_eff[l] = p.m_eff;
         self.inv_inertia_sum[l] = p.inv_inertia_sum;
+    }
+
+    /// Sets lane `l`'s separation x_i - x_j (minimum-imaged) alone, for
+    /// [`gather`](Self::gather).
+    #[inline(always)]
+    pub(crate) fn set_delta(&mut self, l: usize, d: &Vec3) {
+        for c in 0..3 {
+            self.delta[c][l] = d[c];
+        }
+    }
+
+    /// Fills every lane, but for its separation ([`set_delta`](Self::set_delta)), with
+    /// what [`set_array`](Self::set_array) stores for the particles `i[l]` and `j[l]` of
+    /// `src` and the history of pair `pair[l]` in `state` (`S` slots per pair): with
+    /// AVX-512, eight lanes at a time by vector gathers, where scalar code loads and
+    /// stores each of some forty numbers per lane on its own. The effective radius and
+    /// mass are [`effective`]'s, and 1/I_i + 1/I_j is read only with `reads_inertia` (0
+    /// otherwise), as the pair loop fills them lane by lane.
+    ///
+    /// # Safety
+    /// Every `i[l]` and `j[l]` is below the length of every array of `src`, every
+    /// `pair[l]` is below `state.len() / S`, and `3 * src.vel.len()` and `state.len()`
+    /// fit in an `i32` (the gathers' offsets). Lanes the caller will ignore must name
+    /// valid particles and pairs too.
+    #[inline(always)]
+    pub(crate) unsafe fn gather<const S: usize>(
+        &mut self,
+        src: &LaneSources,
+        i: &[u32; LANES],
+        j: &[u32; LANES],
+        pair: &[u32; LANES],
+        state: &[f64],
+        reads_inertia: bool,
+    ) {
+        debug_assert!(i.iter().chain(j).all(|&x| (x as usize) < src.len()) && pair.iter().all(|&k| (k as usize + 1) * S <= state.len()));
+        #[cfg(target_arch = "x86_64")]
+        if simd::level() == simd::Level::Avx512 {
+            // SAFETY: the CPU has AVX-512 (checked at run time); the caller's contract.
+            return unsafe { simd::gather_avx512::<S>(self, src, i, j, pair, state, reads_inertia) };
+        }
+        for l in 0..LANES {
+            let (i, j, k) = (i[l] as usize, j[l] as usize, pair[l] as usize);
+            // SAFETY: the caller's contract.
+            let at = |a: &[Vec3], x: usize| unsafe { *a.get_unchecked(x) };
+            let at_f = |a: &[f64], x: usize| unsafe { *a.get_unchecked(x) };
+            let (r_i, r_j) = (at_f(src.radius, i), at_f(src.radius, j));
+            let (r_eff, m_eff) = effective(r_i, r_j, at_f(src.inv_mass, i), at_f(src.inv_mass, j));
+            let input = PairInput {
+                delta: Vec3::zeros(),
+                r_i,
+                r_j,
+                r_eff,
+                m_eff,
+                inv_inertia_sum: if reads_inertia { at_f(src.inv_inertia, i) + at_f(src.inv_inertia, j) } else { 0.0 },
+                dv: at(src.vel, i) - at(src.vel, j),
+                w_i: at(src.omega, i),
+                w_j: at(src.omega, j),
+                dv_pred: at(src.vel_pred, i) - at(src.vel_pred, j),
+                w_i_pred: at(src.omega_pred, i),
+                w_j_pred: at(src.omega_pred, j),
+            };
+            self.set_bodies(l, &input);
+            for c in 0..S.min(STATE_SLOTS) {
+                // SAFETY: the caller's contract.
+                self.state[c][l] = unsafe { *state.get_unchecked(k * S + c) };
+            }
+        }
     }
 
     /// The energy the springs of lane `l` held at the last step, lost when its contact
@@ -924,7 +1030,7 @@ pub(crate) fn simd_level() -> SimdLevel {
 
 #[cfg(target_arch = "x86_64")]
 mod simd {
-    use super::{ContactBatch, Stages};
+    use super::{ContactBatch, LANES, LaneSources, STATE_SLOTS, Stages};
     use std::sync::atomic::{AtomicU8, Ordering};
 
     /// The widest instruction set the kernel is compiled for that the CPU has.
@@ -970,5 +1076,163 @@ mod simd {
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn evaluate_avx512<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
         b.run::<S>(dt, spring_dt);
+    }
+
+    /// [`ContactBatch::gather`] by AVX-512 gathers: the same loads and the same
+    /// operations (a subtraction, a sum, two divisions) as its lane-by-lane form, so the
+    /// same bits.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F, and the contract of [`ContactBatch::gather`].
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    pub(super) unsafe fn gather_avx512<const S: usize>(
+        b: &mut ContactBatch,
+        src: &LaneSources,
+        i: &[u32; LANES],
+        j: &[u32; LANES],
+        pair: &[u32; LANES],
+        state: &[f64],
+        reads_inertia: bool,
+    ) {
+        use std::arch::x86_64::*;
+        const { assert!(LANES == 8, "one AVX-512 register of f64 per lane field") };
+        // SAFETY: the caller's contract (every offset below names an element of its array).
+        unsafe {
+            // Eight f64 from `a` at element offsets `idx` (+ `c`).
+            macro_rules! gather {
+                ($a:expr, $idx:expr, $c:expr) => {
+                    _mm512_i32gather_pd::<8>($idx, ($a.as_ptr() as *const f64).add($c))
+                };
+            }
+            macro_rules! store {
+                ($out:expr, $v:expr) => {
+                    _mm512_storeu_pd($out.as_mut_ptr(), $v)
+                };
+            }
+            let vi = _mm256_loadu_si256(i.as_ptr().cast());
+            let vj = _mm256_loadu_si256(j.as_ptr().cast());
+            let three = _mm256_set1_epi32(3);
+            let (vi3, vj3) = (_mm256_mullo_epi32(vi, three), _mm256_mullo_epi32(vj, three));
+            for c in 0..3 {
+                store!(b.dv[c], _mm512_sub_pd(gather!(src.vel, vi3, c), gather!(src.vel, vj3, c)));
+                store!(b.w_i[c], gather!(src.omega, vi3, c));
+                store!(b.w_j[c], gather!(src.omega, vj3, c));
+                store!(b.dv_pred[c], _mm512_sub_pd(gather!(src.vel_pred, vi3, c), gather!(src.vel_pred, vj3, c)));
+                store!(b.w_i_pred[c], gather!(src.omega_pred, vi3, c));
+                store!(b.w_j_pred[c], gather!(src.omega_pred, vj3, c));
+            }
+            let (r_i, r_j) = (gather!(src.radius, vi, 0), gather!(src.radius, vj, 0));
+            store!(b.r_i, r_i);
+            store!(b.r_j, r_j);
+            // `effective`: r_i r_j / (r_i + r_j) and 1 / (1/m_i + 1/m_j).
+            store!(b.r_eff, _mm512_div_pd(_mm512_mul_pd(r_i, r_j), _mm512_add_pd(r_i, r_j)));
+            let inv_mass = _mm512_add_pd(gather!(src.inv_mass, vi, 0), gather!(src.inv_mass, vj, 0));
+            store!(b.m_eff, _mm512_div_pd(_mm512_set1_pd(1.0), inv_mass));
+            let inertia = if reads_inertia {
+                _mm512_add_pd(gather!(src.inv_inertia, vi, 0), gather!(src.inv_inertia, vj, 0))
+            } else {
+                _mm512_setzero_pd()
+            };
+            store!(b.inv_inertia_sum, inertia);
+            let vk = _mm256_mullo_epi32(_mm256_loadu_si256(pair.as_ptr().cast()), _mm256_set1_epi32(S as i32));
+            for c in 0..S.min(STATE_SLOTS) {
+                store!(b.state[c], gather!(state, vk, c));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{ContactLaw, EffectRegistry, LawSpec};
+    use crate::material::{Interaction, Material};
+    use crate::rng::SplitMix64;
+
+    /// Lanes gathered from particle arrays ([`ContactBatch::gather`], AVX-512 where the
+    /// CPU has it) evaluate to the same bits as lanes set one by one from the same
+    /// numbers ([`ContactBatch::set_array`]), for 40 random batches of touching pairs
+    /// with random histories, repeated particles and a partly filled last batch.
+    #[test]
+    fn gathered_lanes_give_the_bits_of_lanes_set_one_by_one() {
+        let glass = Material::from_youngs("glass", 4.8e10, 0.2, 2800.0);
+        let pair = PairProperties::new(&glass, &glass, &Interaction::new("glass", "glass", 0.5, 0.3, 0.01), false);
+        let law = ContactLaw::build(&LawSpec::with_rolling("epsd2"), &pair, &EffectRegistry::with_core(), "law").unwrap();
+        let (params, kernel) = law.batch_params().expect("the core law batches");
+        const S: usize = 6;
+        let mut rng = SplitMix64::new(7);
+        let n = 50;
+        let v3 = |rng: &mut SplitMix64, s: f64| Vec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s));
+        let vel: Vec<Vec3> = (0..n).map(|_| v3(&mut rng, 0.3)).collect();
+        let omega: Vec<Vec3> = (0..n).map(|_| v3(&mut rng, 20.0)).collect();
+        let vel_pred: Vec<Vec3> = vel.iter().map(|v| v * 1.001).collect();
+        let omega_pred: Vec<Vec3> = omega.iter().map(|w| w * 0.999).collect();
+        let radius: Vec<f64> = (0..n).map(|_| rng.range(1e-3, 3e-3)).collect();
+        let inv_mass: Vec<f64> = radius.iter().map(|r| 1.0 / (2800.0 * 4.19 * r * r * r)).collect();
+        let inv_inertia: Vec<f64> = radius.iter().zip(&inv_mass).map(|(r, im)| im / (0.4 * r * r)).collect();
+        let pairs = 30;
+        let state: Vec<f64> = (0..pairs * S).map(|_| rng.range(-1e-6, 1e-6)).collect();
+        let src = LaneSources {
+            vel: &vel,
+            omega: &omega,
+            vel_pred: &vel_pred,
+            omega_pred: &omega_pred,
+            radius: &radius,
+            inv_mass: &inv_mass,
+            inv_inertia: &inv_inertia,
+        };
+        for round in 0..40 {
+            let lanes = if round == 39 { 3 } else { LANES };
+            let (mut set, mut gathered) = (ContactBatch::default(), ContactBatch::default());
+            let (mut i, mut j, mut k) = ([0u32; LANES], [0u32; LANES], [0u32; LANES]);
+            for l in 0..LANES {
+                let (a, b) = ((rng.next_u64() % n as u64) as usize, (rng.next_u64() % n as u64) as usize);
+                let p = (rng.next_u64() % pairs as u64) as usize;
+                (i[l], j[l], k[l]) = (a as u32, b as u32, p as u32);
+                // Overlapping by up to 1 % of the radii.
+                let dir = v3(&mut rng, 1.0).normalize();
+                let delta = dir * ((radius[a] + radius[b]) * rng.range(0.99, 1.0));
+                let (r_eff, m_eff) = effective(radius[a], radius[b], inv_mass[a], inv_mass[b]);
+                let input = PairInput {
+                    delta,
+                    r_i: radius[a],
+                    r_j: radius[b],
+                    r_eff,
+                    m_eff,
+                    inv_inertia_sum: 0.0,
+                    dv: vel[a] - vel[b],
+                    w_i: omega[a],
+                    w_j: omega[b],
+                    dv_pred: vel_pred[a] - vel_pred[b],
+                    w_i_pred: omega_pred[a],
+                    w_j_pred: omega_pred[b],
+                };
+                let history: &[f64; S] = state[p * S..p * S + S].try_into().unwrap();
+                set.set_params(l, &params);
+                gathered.set_params(l, &params);
+                set.set_array(l, &input, history);
+                gathered.set_delta(l, &delta);
+            }
+            assert!(!kernel.reads_inertia(), "epsd2 reads no inertia, so the sum is 0 on both sides");
+            // SAFETY: every index is below its array's length.
+            unsafe { gathered.gather::<S>(&src, &i, &j, &k, &state, false) };
+            set.evaluate(kernel, 1e-7);
+            gathered.evaluate(kernel, 1e-7);
+            for l in 0..lanes {
+                assert_eq!(set.active[l], gathered.active[l]);
+                for c in 0..3 {
+                    assert_eq!(set.force[c][l].to_bits(), gathered.force[c][l].to_bits(), "round {round}, lane {l}");
+                    assert_eq!(set.torque_i[c][l].to_bits(), gathered.torque_i[c][l].to_bits());
+                    assert_eq!(set.torque_j[c][l].to_bits(), gathered.torque_j[c][l].to_bits());
+                }
+                for c in 0..S {
+                    assert_eq!(set.state_out[c][l].to_bits(), gathered.state_out[c][l].to_bits());
+                }
+                assert_eq!(set.damping_loss[l].to_bits(), gathered.damping_loss[l].to_bits());
+                assert_eq!(set.friction_loss[l].to_bits(), gathered.friction_loss[l].to_bits());
+            }
+            assert!((0..lanes).any(|l| set.active[l]), "some lanes touch");
+        }
     }
 }
