@@ -352,7 +352,140 @@ impl Pending {
     }
 }
 
+/// Pairs per segment of the batched loop's two passes.
+const SEGMENT: usize = 256;
+/// Room for a segment's pairs and a batch more (the vector pass stores 8 lanes at once).
+const FOUND: usize = SEGMENT + LANES;
+
+/// The pairs of one segment of the list that pass 1 of the batched loop found in
+/// contact (packed, in list order), and those whose contact ended.
+struct Found {
+    /// Index in the block's pair arrays.
+    pair: [u32; FOUND],
+    /// The particles (global indices).
+    i: [u32; FOUND],
+    j: [u32; FOUND],
+    /// x_i - x_j, minimum-imaged.
+    dx: [f64; FOUND],
+    dy: [f64; FOUND],
+    dz: [f64; FOUND],
+    /// Index in the block's pair arrays of each contact that ended.
+    ended: [u32; FOUND],
+}
+
+impl Found {
+    fn new() -> Self {
+        Found { pair: [0; FOUND], i: [0; FOUND], j: [0; FOUND], dx: [0.0; FOUND], dy: [0.0; FOUND], dz: [0.0; FOUND], ended: [0; FOUND] }
+    }
+
+    #[inline(always)]
+    fn set(&mut self, c: usize, pair: usize, i: usize, j: usize, d: &Vec3) {
+        (self.pair[c], self.i[c], self.j[c]) = (pair as u32, i as u32, j as u32);
+        (self.dx[c], self.dy[c], self.dz[c]) = (d.x, d.y, d.z);
+    }
+}
+
+/// The list's arrays and the block's `touch` values as pass 1 reads them: pair k is
+/// (`firsts[k]`, `neighbours[k]`) with image `images[k]` (periodic lists) and touch
+/// value `touch[k - base]`.
+#[cfg(target_arch = "x86_64")]
+struct PairArrays<'a> {
+    firsts: &'a [u32],
+    neighbours: &'a [u32],
+    images: &'a [u8],
+    touch: &'a [u8],
+    base: usize,
+}
+
 impl PairContext<'_> {
+    /// Pass 1 of [`pairs_batched`](Self::pairs_batched) on the pairs `range`, eight at
+    /// a time with AVX-512 (gathers of the positions and radii, the contact test as a
+    /// mask, the contacts and the ended ones packed by compression), in the operations
+    /// of the scalar loop there, so with the same outcome: `(contacts, ended, k)`, where
+    /// `k` is the first pair left for the scalar loop (fewer than eight remain).
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `range` lies within the list's arrays (and `images` for a
+    /// periodic list) and `base..base + touch.len()`; every pair's first particle lies in
+    /// `p.base..limit` and `limit <= p.base + p.pos.len()`; `3 * p.pos.len()` fits an
+    /// `i32`; `range.len() <= SEGMENT`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn test_pairs_avx512<const PERIODIC: bool>(
+        &self,
+        p: &Bodies,
+        pairs: &PairArrays,
+        range: std::ops::Range<usize>,
+        limit: usize,
+        found: &mut Found,
+    ) -> (usize, usize, usize) {
+        use std::arch::x86_64::*;
+        debug_assert!(range.len() <= SEGMENT && range.end <= pairs.firsts.len() && range.end <= pairs.base + pairs.touch.len());
+        let (mut c, mut e, mut k) = (0usize, 0usize, range.start);
+        // SAFETY: the caller's contract; every store is of 8 lanes at c or e <= SEGMENT.
+        unsafe {
+            macro_rules! gather {
+                ($a:expr, $idx:expr, $c:expr) => {
+                    _mm512_i32gather_pd::<8>($idx, ($a.as_ptr() as *const f64).add($c))
+                };
+            }
+            // Eight u32 packed by `mask` and stored at `out` (16-lane compression, AVX-512F).
+            macro_rules! pack_u32 {
+                ($out:expr, $mask:expr, $v:expr) => {
+                    _mm256_storeu_si256(
+                        $out.as_mut_ptr().cast(),
+                        _mm512_castsi512_si256(_mm512_maskz_compress_epi32($mask as u16, _mm512_castsi256_si512($v))),
+                    )
+                };
+            }
+            let lo = _mm256_set1_epi32(p.base as i32);
+            let three = _mm256_set1_epi32(3);
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let limit_v = _mm512_set1_epi32(limit as i32);
+            let reach = _mm512_set1_pd(self.reach);
+            while k + LANES <= range.end {
+                let vi = _mm256_loadu_si256(pairs.firsts.as_ptr().add(k).cast());
+                let vj = _mm256_loadu_si256(pairs.neighbours.as_ptr().add(k).cast());
+                // Indices are below 2^31 (3 n fits an i32), so signed compares order them.
+                let near = _mm512_cmplt_epi32_mask(_mm512_castsi256_si512(vj), limit_v) as u8;
+                // A pair beyond the limit is read as (i, i), as in the scalar loop.
+                let vjn = _mm256_blendv_epi8(vi, vj, _mm256_cmpgt_epi32(_mm256_set1_epi32(limit as i32), vj));
+                let (li, lj) = (_mm256_sub_epi32(vi, lo), _mm256_sub_epi32(vjn, lo));
+                let (li3, lj3) = (_mm256_mullo_epi32(li, three), _mm256_mullo_epi32(lj, three));
+                let mut dx = _mm512_sub_pd(gather!(p.pos, li3, 0), gather!(p.pos, lj3, 0));
+                let mut dy = _mm512_sub_pd(gather!(p.pos, li3, 1), gather!(p.pos, lj3, 1));
+                let mut dz = _mm512_sub_pd(gather!(p.pos, li3, 2), gather!(p.pos, lj3, 2));
+                if PERIODIC {
+                    let img = _mm256_cvtepu8_epi32(_mm_loadl_epi64(pairs.images.as_ptr().add(k).cast()));
+                    let img3 = _mm256_mullo_epi32(img, three);
+                    dx = _mm512_add_pd(dx, gather!(self.shifts, img3, 0));
+                    dy = _mm512_add_pd(dy, gather!(self.shifts, img3, 1));
+                    dz = _mm512_add_pd(dz, gather!(self.shifts, img3, 2));
+                }
+                let rs = _mm512_add_pd(_mm512_add_pd(gather!(p.radius, li, 0), gather!(p.radius, lj, 0)), reach);
+                // |d|^2 as nalgebra's `norm_squared` sums it: (x x + y y) + z z.
+                let d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+                let touching = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d2, _mm512_mul_pd(rs, rs)) & near;
+                let t = _mm256_cvtepu8_epi32(_mm_loadl_epi64(pairs.touch.as_ptr().add(k - pairs.base).cast()));
+                let was = _mm512_cmpneq_epi32_mask(_mm512_castsi256_si512(t), _mm512_setzero_si512()) as u8;
+                let ended = was & !touching & near;
+                let lk = _mm256_add_epi32(_mm256_set1_epi32((k - pairs.base) as i32), lanes);
+                pack_u32!(found.pair[c..], touching, lk);
+                pack_u32!(found.i[c..], touching, vi);
+                pack_u32!(found.j[c..], touching, vj);
+                _mm512_storeu_pd(found.dx[c..].as_mut_ptr(), _mm512_maskz_compress_pd(touching, dx));
+                _mm512_storeu_pd(found.dy[c..].as_mut_ptr(), _mm512_maskz_compress_pd(touching, dy));
+                _mm512_storeu_pd(found.dz[c..].as_mut_ptr(), _mm512_maskz_compress_pd(touching, dz));
+                pack_u32!(found.ended[e..], ended, lk);
+                c += touching.count_ones() as usize;
+                e += ended.count_ones() as usize;
+                k += LANES;
+            }
+        }
+        (c, e, k)
+    }
+
     /// Contact forces of every pair, added into the sums of `arrays`, which must start
     /// at zero. Returns the energy dissipated by damping and by friction.
     ///
@@ -591,7 +724,6 @@ impl PairContext<'_> {
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        const SEGMENT: usize = 256;
         let mut losses = Losses::default();
         let mut queue = [Pending::new(), Pending::new()];
         let mut cur = 0;
@@ -633,9 +765,7 @@ impl PairContext<'_> {
         // when particles are created).
         let at = |a: &[Vec3], j: usize| unsafe { *a.get_unchecked(j) };
         let at_f = |a: &[f64], j: usize| unsafe { *a.get_unchecked(j) };
-        let mut found = [(0u32, 0u32, 0u32); SEGMENT];
-        let mut delta = [Vec3::zeros(); SEGMENT];
-        let mut ended = [0u32; SEGMENT];
+        let mut found = Found::new();
         let base = data.base;
         // Particles are read as p.x[i - lo]: the bodies may cover only this block's.
         let lo = p.base;
@@ -649,9 +779,17 @@ impl PairContext<'_> {
         });
         for segment in segments {
             let (k0, k1) = (segment.start, segment.end);
-            // Pass 1: which pairs touch.
-            let (mut c, mut e) = (0, 0);
-            for k in k0..k1 {
+            // Pass 1: which pairs touch (eight at a time with AVX-512, the rest one by one).
+            let (mut c, mut e, mut k) = (0, 0, k0);
+            #[cfg(target_arch = "x86_64")]
+            if gathers {
+                let pairs = PairArrays { firsts, neighbours, images, touch: data.touch, base };
+                // SAFETY: the CPU has AVX-512 (`gathers`); k0..k1 lies in the checked range
+                // of the list and the block's pair arrays, and the pairs' particles in the
+                // bodies as above (the offsets fit an i32: `gathers`).
+                (c, e, k) = unsafe { self.test_pairs_avx512::<PERIODIC>(p, &pairs, k0..k1, limit, &mut found) };
+            }
+            for k in k..k1 {
                 let (i, j) = unsafe { (*firsts.get_unchecked(k) as usize, *neighbours.get_unchecked(k) as usize) };
                 let lk = k - data.base;
                 let near = j < limit;
@@ -665,16 +803,15 @@ impl PairContext<'_> {
                 let rs = at_f(p.radius, li) + at_f(p.radius, lj) + reach;
                 let touching = (d.norm_squared() < rs * rs) & near;
                 let touch = unsafe { *data.touch.get_unchecked(lk) };
-                found[c] = (lk as u32, i as u32, j as u32);
-                delta[c] = d;
+                found.set(c, lk, i, j, &d);
                 c += usize::from(touching);
                 // Contacts that ended are packed too (a test here became a branch on the
                 // distance, mispredicted as often as the contact test).
-                ended[e] = lk as u32;
+                found.ended[e] = lk as u32;
                 e += usize::from((touch != APART) & !touching & near);
             }
             // Apart: the contacts that ended drop their history (rare).
-            for &lk in &ended[..e] {
+            for &lk in &found.ended[..e] {
                 let lk = lk as usize;
                 let k = lk + base;
                 let (i, j) = (firsts[k] as usize, neighbours[k] as usize);
@@ -682,9 +819,10 @@ impl PairContext<'_> {
                 losses.released += self.end_contact(p, k, i, j, &mut data.state[lk * SLOTS..lk * SLOTS + SLOTS]);
             }
             // Pass 2: the contacts into batches.
-            for (&(lk, gi, gj), &d) in found[..c].iter().zip(&delta[..c]) {
+            for f in 0..c {
                 // Contacts are near pairs: both particles lie in lo..limit.
-                let (lk, i, j) = (lk as usize, gi as usize - lo, gj as usize - lo);
+                let (lk, i, j) = (found.pair[f] as usize, found.i[f] as usize - lo, found.j[f] as usize - lo);
+                let d = Vec3::new(found.dx[f], found.dy[f], found.dz[f]);
                 let (ki, kj) = unsafe { (*p.kind.get_unchecked(i) as usize, *p.kind.get_unchecked(j) as usize) };
                 let li = unsafe { *self.law_index.get_unchecked(ki * self.ntypes + kj) } as u32;
                 let pending = &mut queue[cur];
