@@ -15,7 +15,9 @@
 //!
 //! Contacts of the core law, with or without a batched cohesion effect, are evaluated
 //! [`LANES`] at a time through [`ContactBatch`]; any other law goes through its effect
-//! list pair by pair.
+//! list pair by pair. With AVX-512 the batched loop also tests the listed pairs and
+//! fills the batches' lanes eight at a time by vector gathers (the same operations on
+//! the same numbers as the scalar code, so the same bits).
 
 use crate::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, LaneSources, PairInput, STATE_SLOTS, effective};
 use crate::contact::{ContactKinematics, ContactLaw};
