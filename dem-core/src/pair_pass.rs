@@ -839,22 +839,7 @@ impl PairContext<'_> {
                     // The rest is gathered eight lanes at a time when the batch is flushed.
                     pending.batch.set_delta(l, &d);
                 } else {
-                    let (r_i, r_j) = (at_f(p.radius, i), at_f(p.radius, j));
-                    let (r_eff, m_eff) = effective(r_i, r_j, at_f(p.inv_mass, i), at_f(p.inv_mass, j));
-                    let input = PairInput {
-                        delta: d,
-                        r_i,
-                        r_j,
-                        r_eff,
-                        m_eff,
-                        inv_inertia_sum: if reads_inertia { at_f(p.inv_inertia, i) + at_f(p.inv_inertia, j) } else { 0.0 },
-                        dv: at(p.vel, i) - at(p.vel, j),
-                        w_i: at(p.omega, i),
-                        w_j: at(p.omega, j),
-                        dv_pred: at(p.vel_pred, i) - at(p.vel_pred, j),
-                        w_i_pred: at(p.omega_pred, i),
-                        w_j_pred: at(p.omega_pred, j),
-                    };
+                    let input = unsafe { sources.pair_input(i, j, d, reads_inertia) };
                     let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
                     pending.batch.set_array(l, &input, state);
                 }

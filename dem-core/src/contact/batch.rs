@@ -596,6 +596,35 @@ pub(crate) struct LaneSources<'a> {
 }
 
 impl LaneSources<'_> {
+    /// What a lane reads for the pair (i, j) at separation `delta`, with the effective
+    /// radius and mass of [`effective`], and 1/I_i + 1/I_j only with `reads_inertia`
+    /// (0 otherwise).
+    ///
+    /// # Safety
+    /// `i` and `j` are below the length of every array.
+    #[inline(always)]
+    pub(crate) unsafe fn pair_input(&self, i: usize, j: usize, delta: Vec3, reads_inertia: bool) -> PairInput {
+        // SAFETY: the caller's contract.
+        let at = |a: &[Vec3], x: usize| unsafe { *a.get_unchecked(x) };
+        let at_f = |a: &[f64], x: usize| unsafe { *a.get_unchecked(x) };
+        let (r_i, r_j) = (at_f(self.radius, i), at_f(self.radius, j));
+        let (r_eff, m_eff) = effective(r_i, r_j, at_f(self.inv_mass, i), at_f(self.inv_mass, j));
+        PairInput {
+            delta,
+            r_i,
+            r_j,
+            r_eff,
+            m_eff,
+            inv_inertia_sum: if reads_inertia { at_f(self.inv_inertia, i) + at_f(self.inv_inertia, j) } else { 0.0 },
+            dv: at(self.vel, i) - at(self.vel, j),
+            w_i: at(self.omega, i),
+            w_j: at(self.omega, j),
+            dv_pred: at(self.vel_pred, i) - at(self.vel_pred, j),
+            w_i_pred: at(self.omega_pred, i),
+            w_j_pred: at(self.omega_pred, j),
+        }
+    }
+
     /// The number of particles, checked to be that of every array.
     pub fn len(&self) -> usize {
         let n = self.vel.len();
@@ -753,24 +782,7 @@ impl ContactBatch {
         for l in 0..LANES {
             let (i, j, k) = (i[l] as usize, j[l] as usize, pair[l] as usize);
             // SAFETY: the caller's contract.
-            let at = |a: &[Vec3], x: usize| unsafe { *a.get_unchecked(x) };
-            let at_f = |a: &[f64], x: usize| unsafe { *a.get_unchecked(x) };
-            let (r_i, r_j) = (at_f(src.radius, i), at_f(src.radius, j));
-            let (r_eff, m_eff) = effective(r_i, r_j, at_f(src.inv_mass, i), at_f(src.inv_mass, j));
-            let input = PairInput {
-                delta: Vec3::zeros(),
-                r_i,
-                r_j,
-                r_eff,
-                m_eff,
-                inv_inertia_sum: if reads_inertia { at_f(src.inv_inertia, i) + at_f(src.inv_inertia, j) } else { 0.0 },
-                dv: at(src.vel, i) - at(src.vel, j),
-                w_i: at(src.omega, i),
-                w_j: at(src.omega, j),
-                dv_pred: at(src.vel_pred, i) - at(src.vel_pred, j),
-                w_i_pred: at(src.omega_pred, i),
-                w_j_pred: at(src.omega_pred, j),
-            };
+            let input = unsafe { src.pair_input(i, j, Vec3::zeros(), reads_inertia) };
             self.set_bodies(l, &input);
             for c in 0..S.min(STATE_SLOTS) {
                 // SAFETY: the caller's contract.
