@@ -27,6 +27,7 @@ use crate::neighbour::{BLOCK, PairList};
 use rayon::prelude::*;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
 
 /// Raw views of the particle arrays, shared by the block tasks of the pair loop; which
 /// task may touch which particles, and when, is decided by the schedule
@@ -248,6 +249,19 @@ pub(crate) struct PairData<'a> {
     pub touch: &'a mut [u8],
     /// Contact history, `stride` slots per pair.
     pub state: &'a mut [f64],
+}
+
+/// What [`PairContext::run`] returns.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PassSums {
+    /// Energy dissipated by the dashpots [J].
+    pub damping_loss: f64,
+    /// Energy dissipated by friction (sliding and rolling) [J].
+    pub friction_loss: f64,
+    /// Time the threads spent idle [thread-seconds]: waiting for a neighbour block,
+    /// done while another thread still worked, or waiting while one thread ran the far
+    /// pairs (0 on one thread).
+    pub idle: f64,
 }
 
 /// How the rows are cut into blocks, derived from the list at every build.
@@ -489,7 +503,8 @@ impl PairContext<'_> {
     }
 
     /// Contact forces of every pair, added into the sums of `arrays`, which must start
-    /// at zero. Returns the energy dissipated by damping and by friction.
+    /// at zero. Returns the energy dissipated by damping and by friction, and how long
+    /// the threads were idle ([`PassSums`]).
     ///
     /// With `drift = Some((dt / 2, dt))` the first half kick and drift of the step
     /// ([`Drift::drift`], which zeroes the sums) is done here too: block by block just
@@ -504,7 +519,8 @@ impl PairContext<'_> {
     /// particle still receives its sums in the same order (its even block's pairs before
     /// its odd block's), so the result is the same for any thread count. Each even block
     /// b drifts blocks b and b + 1, the particles its pairs read.
-    pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> (f64, f64) {
+    ///
+    pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> PassSums {
         let PairData { touch, state, .. } = pairs;
         let offsets = &self.list.offsets;
         let starts = &self.schedule.starts;
@@ -542,13 +558,18 @@ impl PairContext<'_> {
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
         let done: Vec<AtomicBool> = (0..nb).map(|_| AtomicBool::new(false)).collect();
+        let started = Instant::now();
+        // Each thread's busy time [s]: from its start to its end, less its waits.
         let worker = || {
+            let start = started.elapsed().as_secs_f64();
+            let mut waited = 0.0;
             loop {
                 let slot = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&b) = order.get(slot) else { break };
                 if b % 2 == 1 {
                     // Every even block was handed out before any odd one, so these are
                     // running or done: the wait is short and cannot deadlock.
+                    let wait = Instant::now();
                     for n in [b - 1, b + 1] {
                         let mut spins = 0u32;
                         while n < nb && !done[n].load(Ordering::Acquire) {
@@ -561,6 +582,7 @@ impl PairContext<'_> {
                             }
                         }
                     }
+                    waited += wait.elapsed().as_secs_f64();
                 } else if let Some((half, dt)) = drift {
                     for c in [b, b + 1].into_iter().filter(|&c| c < nb) {
                         // SAFETY: blocks b and b + 1 are touched by no other task until
@@ -595,9 +617,12 @@ impl PairContext<'_> {
                 drop(guard);
                 done[b].store(true, Ordering::Release);
             }
+            started.elapsed().as_secs_f64() - start - waited
         };
         let threads = rayon::current_num_threads().min(nb.div_ceil(2)).max(1);
-        (0..threads).into_par_iter().for_each(|_| worker());
+        let busy: Vec<f64> = (0..threads).into_par_iter().map(|_| worker()).collect();
+        let span = started.elapsed().as_secs_f64();
+        let idle = if threads > 1 { busy.iter().map(|b| (span - b).max(0.0)).sum() } else { 0.0 };
         // The losses in block order (even, then odd), then the far pairs'.
         let mut losses = (0.0, 0.0);
         let mut blocks: Vec<_> = blocks.into_iter().map(|m| m.into_inner().expect("no task panicked")).collect();
@@ -606,6 +631,7 @@ impl PairContext<'_> {
             losses.1 += blocks[b].1.1;
         }
         drop(blocks.drain(..));
+        let far = Instant::now();
         if !self.schedule.far_rows.is_empty() {
             let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
             let mut data = PairData { base: 0, touch, state };
@@ -618,7 +644,9 @@ impl PairContext<'_> {
             losses.0 += dl;
             losses.1 += fl;
         }
-        losses
+        // The far pairs run on one thread while the others wait.
+        let idle = idle + (threads - 1) as f64 * far.elapsed().as_secs_f64();
+        PassSums { damping_loss: losses.0, friction_loss: losses.1, idle }
     }
 
     /// History slots per pair when every law batches (with the same kernel): the pair

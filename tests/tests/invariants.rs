@@ -292,6 +292,16 @@ fn many_blocks_bit_identical_for_any_thread_count() {
             assert_eq!(bits(&a, id), bits(&b, id), "particle {id}: 1 and {threads} threads differ");
         }
         assert_eq!(a.energy(), b.energy(), "energy budgets differ at {threads} threads");
+        // The pair loop's idle time: none on one thread; on k, between 0 and k times
+        // the loop's wall time (thread-seconds).
+        let (ta, tb) = (a.timings(), b.timings());
+        assert_eq!(ta.pair_idle, 0.0, "one thread is never idle in the pair loop");
+        assert!(
+            tb.pair_idle >= 0.0 && tb.pair_idle <= threads as f64 * tb.pairs,
+            "{threads} threads: idle {} s of a {} s pair loop",
+            tb.pair_idle,
+            tb.pairs
+        );
     }
 }
 

@@ -245,6 +245,12 @@ pub struct StepTimings {
     /// Of these, the steps whose first half kick and drift ran in a pass of their own.
     #[serde(default)]
     pub separate_drifts: u64,
+    /// Of [`pairs`](Self::pairs), the time the pair loop's threads spent idle, summed
+    /// over the threads [thread-seconds]: waiting for a neighbour block, done while
+    /// another thread still worked, or waiting while one ran the far pairs. 0 on one
+    /// thread. What two threads lose beyond it is each thread running slower.
+    #[serde(default)]
+    pub pair_idle: f64,
 }
 
 impl StepTimings {
@@ -274,6 +280,10 @@ impl std::fmt::Display for StepTimings {
         write!(f, "{:.3} s in {} steps ({} with a separate drift):", self.total(), self.steps, self.separate_drifts)?;
         for (name, t) in parts {
             write!(f, " {name} {:.1} %", 100.0 * t / total)?;
+        }
+        if self.pair_idle > 0.0 {
+            // Against the pair loop's time: the share of one thread's time in it.
+            write!(f, " (pair-loop threads idle {:.1} % of its time)", 100.0 * self.pair_idle / self.pairs.max(1e-300))?;
         }
         Ok(())
     }

@@ -8,8 +8,9 @@ impl Simulation {
     /// zero (the first half kick clears them); `drift = Some((dt / 2, dt))`: the first
     /// half kick and drift are done inside the pair loop, block by block
     /// ([`PairContext::run`]; only when the last kick found that no list build is due).
-    /// With [`Springs::Hold`] the springs do not advance (set-up).
-    pub(super) fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>, springs: Springs) {
+    /// With [`Springs::Hold`] the springs do not advance (set-up). Returns how long the
+    /// threads were idle in the pair loop [thread-seconds].
+    pub(super) fn pair_forces(&mut self, account: bool, zeroed: bool, drift: Option<(f64, f64)>, springs: Springs) -> f64 {
         let n = self.particles.len();
         if self.vel_pred.len() != n {
             // Set-up or restart: no prediction yet, the current velocities stand in.
@@ -41,11 +42,12 @@ impl Simulation {
         }
         let arrays = Arrays::new(p, vel_pred, omega_pred);
         let pairs = PairData { base: 0, touch, state };
-        let (dl, fl) = ctx.run(&arrays, pairs, drift);
+        let sums = ctx.run(&arrays, pairs, drift);
         if account {
-            self.damping_loss += dl;
-            self.friction_loss += fl;
+            self.damping_loss += sums.damping_loss;
+            self.friction_loss += sums.friction_loss;
         }
+        sums.idle
     }
 
     /// All forces at the current state, without moving anything (set-up, a provider
@@ -158,9 +160,10 @@ impl Simulation {
         // the drift runs block by block inside the pair loop, on particles still in the
         // caches (the same operations on the same numbers).
         if self.next_far.take() == Some(false) {
-            self.pair_forces(true, true, Some((half, dt)), Springs::Advance);
+            let idle = self.pair_forces(true, true, Some((half, dt)), Springs::Advance);
             let t3 = Instant::now();
             self.timings.pairs += (t3 - t0).as_secs_f64();
+            self.timings.pair_idle += idle;
             return self.finish_step(t3);
         }
         // First half kick and drift, checking on the way whether the skin is used up.
@@ -207,12 +210,13 @@ impl Simulation {
             self.rebuild(None)?;
         }
         let t2 = Instant::now();
-        self.pair_forces(true, true, None, Springs::Advance);
+        let idle = self.pair_forces(true, true, None, Springs::Advance);
         let t3 = Instant::now();
         let tm = &mut self.timings;
         tm.kick_drift += (t1 - t0).as_secs_f64();
         tm.neighbour += (t2 - t1).as_secs_f64();
         tm.pairs += (t3 - t2).as_secs_f64();
+        tm.pair_idle += idle;
         self.finish_step(t3)
     }
 
