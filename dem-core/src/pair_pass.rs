@@ -519,7 +519,6 @@ impl PairContext<'_> {
     /// particle still receives its sums in the same order (its even block's pairs before
     /// its odd block's), so the result is the same for any thread count. Each even block
     /// b drifts blocks b and b + 1, the particles its pairs read.
-    ///
     pub fn run(&self, arrays: &Arrays, pairs: PairData, drift: Option<(f64, f64)>) -> PassSums {
         let PairData { touch, state, .. } = pairs;
         let offsets = &self.list.offsets;

@@ -282,8 +282,8 @@ impl std::fmt::Display for StepTimings {
             write!(f, " {name} {:.1} %", 100.0 * t / total)?;
         }
         if self.pair_idle > 0.0 {
-            // Against the pair loop's time: the share of one thread's time in it.
-            write!(f, " (pair-loop threads idle {:.1} % of its time)", 100.0 * self.pair_idle / self.pairs.max(1e-300))?;
+            // Summed over the threads, against the pair loop's wall time.
+            write!(f, " (pair loop: threads idle {:.1} % of its time, summed over them)", 100.0 * self.pair_idle / self.pairs.max(1e-300))?;
         }
         Ok(())
     }
