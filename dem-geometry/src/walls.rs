@@ -632,7 +632,7 @@ pub struct Walls {
     draw_size: f64,
     max_velocity: f64,
     shared: Arc<Mutex<Shared>>,
-    /// Per particle, whether it may touch a wall before the next pair-list build or
+    /// Per particle, which walls it may touch before the next pair-list build or
     /// before a wall has moved more than the list's margin (set at list builds when
     /// every wall is a plane or an analytic cylinder that translates at most; `None`
     /// otherwise, and then every particle takes the test of every wall each step).
@@ -643,8 +643,8 @@ pub struct Walls {
 /// they were marked with.
 #[derive(Clone, Debug)]
 struct Near {
-    /// Per particle.
-    near: Vec<bool>,
+    /// Per particle, the walls it may touch ([`wall_bit`]; 0: none).
+    near: Vec<u8>,
     /// Each wall's displacement when they were marked [m].
     displacement: Vec<Vec3>,
     /// How far a wall may move from there before they are marked again [m].
@@ -811,17 +811,30 @@ impl Walls {
         let near = (0..particles.len())
             .map(|i| {
                 let (x, r, kind) = (particles.pos[i], particles.radius[i], particles.kind[i] as usize);
-                self.walls.iter().any(|w| {
-                    let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { return false };
+                let mut mask = 0;
+                for (k, w) in self.walls.iter().enumerate() {
+                    let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { continue };
                     let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
-                    w.may_touch(&x, r + reach + 1e-9 * r, margin)
-                })
+                    if w.may_touch(&x, r + reach + 1e-9 * r, margin) {
+                        mask |= wall_bit(k);
+                    }
+                }
+                mask
             })
             .collect();
         Some(Near { near, displacement: self.walls.iter().map(|w| w.pose.displacement).collect(), wall_margin, max_move })
     }
 }
 
+/// Wall `k`'s bit in a mask of walls: one bit for each of the first seven, and the
+/// last for all the others together.
+#[inline(always)]
+fn wall_bit(k: usize) -> u8 {
+    if k < 7 { 1 << k } else { 0x80 }
+}
+
+/// The wall forces on particle `i`, from the walls in `mask` ([`wall_bit`]; those it
+/// has a history with are added) in wall order.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn particle_walls(
@@ -830,6 +843,7 @@ fn particle_walls(
     i: usize,
     ctx: &StepContext,
     pred: Option<(Vec3, Vec3)>,
+    mask: u8,
     f: &mut Vec3,
     tq: &mut Vec3,
     hist: &mut Vec<Hist>,
@@ -845,26 +859,48 @@ fn particle_walls(
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
     let (v_pred, w_pred) = pred.unwrap_or((p.vel[i], p.omega[i]));
+    let mut mask = mask;
     for h in hist.iter_mut() {
         h.used = false;
+        mask |= wall_bit(h.wall as usize);
     }
-    for (wi, w) in walls.iter().enumerate() {
+    // The walls of the mask, in order: one per set bit of the first seven, then every
+    // other wall if the last bit is set.
+    let mut low = mask & 0x7f;
+    let first = std::iter::from_fn(move || {
+        let k = low.trailing_zeros() as usize;
+        low &= low.wrapping_sub(1);
+        (k < 7).then_some(k)
+    });
+    let rest = 7..if mask & 0x80 != 0 { walls.len() } else { 7 };
+    for wi in first.take_while(|&k| k < walls.len()).chain(rest) {
+        let w = &walls[wi];
         let Some(law) = w.laws.get(kind).and_then(|l| l.as_ref()) else { continue };
         // Effects acting beyond touching (cohesion) widen the search by their reach.
         let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
-        // Most particles are far from a given plane: reject them before the general test.
-        if let Some((point, normal)) = &w.plane
-            && (x - point).dot(normal) >= r + reach
-        {
-            continue;
-        }
-        buf.clear();
-        w.touches(&x, r + reach, buf);
-        if buf.is_empty() {
-            continue;
-        }
+        let one;
+        let touches: &[Touch] = if let Some((point, normal)) = &w.plane {
+            // A plane: its one contact here, with the operations of `WallRt::touches`.
+            let rr = r + reach;
+            let mut d = (x - point).dot(normal);
+            if d >= rr {
+                continue;
+            }
+            if d.abs() < 1e-12 * rr {
+                d = 1e-12 * rr;
+            }
+            one = [Touch { feature: Feature::Face(0), point: x - normal * d, normal: *normal, distance: d }];
+            &one
+        } else {
+            buf.clear();
+            w.touches(&x, r + reach, buf);
+            if buf.is_empty() {
+                continue;
+            }
+            buf
+        };
         let centre = w.centre();
-        for t in buf.iter() {
+        for t in touches {
             let mut best = None;
             let mut best_dot = 0.5;
             for (k, h) in hist.iter().enumerate() {
@@ -923,8 +959,9 @@ fn particle_walls(
             acc.contacts[wi] += 1;
             acc.power += fc.dot(&vc) + load.rolling_torque.dot(&w.pose.omega);
             acc.dissipated += load.damping_loss + load.friction_loss;
-            acc.stored += law.stored_energy(&kin, st, &load);
-            h.held = law.history_energy(&kin, st, &load);
+            let (stored, held) = law.energies(&kin, st, &load);
+            acc.stored += stored;
+            h.held = held;
         }
     }
     // Contacts that ended: what their springs held at the last step is lost.
@@ -1023,9 +1060,11 @@ impl ForceProvider for Walls {
                 let (pos, radius) = (&pos[rows.clone()], &radius[rows]);
                 for o in 0..fs.len() {
                     let i = b * CHUNK + o;
+                    let mut mask = u8::MAX;
                     if let Some(near) = near {
                         // Far from every wall since the last list build: nothing to do.
-                        if !near[o] && hs[o].is_empty() {
+                        mask = near[o];
+                        if mask == 0 && hs[o].is_empty() {
                             continue;
                         }
                     } else if let Some(planes) = &planes {
@@ -1035,7 +1074,7 @@ impl ForceProvider for Walls {
                         }
                     }
                     let pred = if have_pred { Some((vp[i], wp[i])) } else { None };
-                    particle_walls(walls, particles, i, ctx, pred, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
+                    particle_walls(walls, particles, i, ctx, pred, mask, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
                 }
                 acc
             })

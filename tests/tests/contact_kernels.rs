@@ -381,6 +381,12 @@ proptest! {
             prop_assert!(sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()), "step {}: history differs", k);
             let (ea, eb) = (fast.stored_energy(&kin, &sa, &la), slow.stored_energy(&kin, &sb, &lb));
             prop_assert_eq!(ea.to_bits(), eb.to_bits(), "step {}: stored energy {} != {}", k, ea, eb);
+            // Both energies at once (walls book them for every contact each step).
+            let (stored, held) = fast.energies(&kin, &sa, &la);
+            let hb = slow.history_energy(&kin, &sb, &lb);
+            prop_assert_eq!(stored.to_bits(), ea.to_bits(), "step {}: energies() stored {} != {}", k, stored, ea);
+            prop_assert_eq!(held.to_bits(), hb.to_bits(), "step {}: energies() held {} != {}", k, held, hb);
+            prop_assert_eq!(slow.energies(&kin, &sb, &lb), (eb, hb));
         }
     }
 }

@@ -153,9 +153,22 @@ fn pour(threads: usize) -> Simulation {
 /// 60 soft beads poured into a box of five planes; with `still_motion` the floor has a
 /// zero-velocity linear motion, which turns the walls' near-particle list off.
 fn plane_box(still_motion: bool) -> Simulation {
-    let mut sim = beads(1, 5, [0.4, -0.3, -0.5]);
+    plane_box_after(still_motion, 0, [0.4, -0.3, -0.5])
+}
+
+/// [`plane_box`] with `far` planes that no bead reaches listed before the box's, so that
+/// the box's walls have later indices, and the beads thrown at `velocity`.
+fn plane_box_after(still_motion: bool, far: usize, velocity: [f64; 3]) -> Simulation {
+    let mut sim = beads(1, 5, velocity);
     let floor_motion = if still_motion { "motion = { linear = { velocity = [0.0, 0.0, 0.0] } }" } else { "" };
-    let mut text = format!(
+    let mut text = String::new();
+    for k in 0..far {
+        text += &format!(
+            "[[wall]]\nname = \"far{k}\"\nmaterial = \"q235\"\nshape = {{ plane = {{ point = [0.0, 0.0, {:?}], normal = [0.0, 0.0, -1.0] }} }}\n",
+            1.0 + k as f64
+        );
+    }
+    text += &format!(
         "[[wall]]\nname = \"floor\"\nmaterial = \"q235\"\nshape = {{ plane = {{ point = [0.0, 0.0, -0.005], normal = [0.0, 0.0, 1.0] }} }}\n{floor_motion}\n"
     );
     for (k, (p, n)) in [([-0.03, 0.0], [1.0, 0.0]), ([0.03, 0.0], [-1.0, 0.0]), ([0.0, -0.03], [0.0, 1.0]), ([0.0, 0.03], [0.0, -1.0])]
@@ -193,6 +206,31 @@ fn near_particle_list_of_fixed_planes_changes_nothing() {
     c.restore_checkpoint(&dir.join("c.json")).unwrap();
     a.run_steps(2000).unwrap();
     c.run_steps(2000).unwrap();
+    assert_eq!(state(&a), state(&c));
+}
+
+#[test]
+fn near_particle_list_changes_nothing_beyond_seven_walls() {
+    // The near list marks each particle with the walls it may touch, one bit for each
+    // of the first seven and one for all later walls: with four planes first, the box's
+    // sides are walls 5 to 8, and the list still gives the bits of testing every wall.
+    // Thrown towards -y, at side 2.
+    let v = [0.3, -1.5, -0.5];
+    let (mut a, mut b) = (plane_box_after(false, 4, v), plane_box_after(true, 4, v));
+    // Steps in which walls 7 and 8 (sides 2 and 3) held contacts.
+    let mut late = 0;
+    for _ in 0..40 {
+        a.run_steps(100).unwrap();
+        b.run_steps(100).unwrap();
+        let contacts = |s: &str| a.observe(&format!("wall.{s}.contacts")).expect("a wall observable");
+        late += usize::from(contacts("side2") + contacts("side3") > 0.0);
+    }
+    assert!(late > 5, "beads reach the walls of the last bit ({late} of 40 samples)");
+    assert_eq!(state(&a), state(&b));
+    assert_eq!(a.energy().provider_dissipated.to_bits(), b.energy().provider_dissipated.to_bits());
+    // And the far planes change nothing: the same pour as in the box alone.
+    let mut c = plane_box_after(false, 0, v);
+    c.run_steps(4000).unwrap();
     assert_eq!(state(&a), state(&c));
 }
 

@@ -366,4 +366,36 @@ impl ContactLaw {
         }
         self.slots.iter().map(|s| s.effect.stored_energy(k, &state[s.offset..s.offset + s.len], load)).sum()
     }
+
+    /// [`stored_energy`](Self::stored_energy) and [`history_energy`](Self::history_energy)
+    /// together, bit for bit, for a caller that books both for every contact each step
+    /// (walls): the fast path computes the springs' terms once.
+    ///
+    /// ```
+    /// use dem_core::{ContactKinematics, ContactLaw, EffectRegistry, LawSpec, PairProperties, Vec3};
+    /// let pair = PairProperties { e_eff: 1e9, g_eff: 4e8, restitution: 0.5, static_friction: 0.5, rolling_friction: 0.1, wall: true };
+    /// let law = ContactLaw::build(&LawSpec::with_rolling("epsd2"), &pair, &EffectRegistry::with_core(), "doc").unwrap();
+    /// let (v, w) = (Vec3::new(0.1, 0.0, -0.2), Vec3::new(0.0, 3.0, 0.0));
+    /// let kin = ContactKinematics::against_wall(Vec3::new(0.0, 0.0, 9.9e-4), 9.9e-4, 1e-3, 1e-5, 4e-12, &v, &w, &Vec3::zeros(), &Vec3::zeros(), 1e-6);
+    /// let mut state = vec![0.0; law.state_len()];
+    /// let load = law.evaluate(&kin, &mut state);
+    /// let (stored, held) = law.energies(&kin, &state, &load);
+    /// assert_eq!(stored.to_bits(), law.stored_energy(&kin, &state, &load).to_bits());
+    /// assert_eq!(held.to_bits(), law.history_energy(&kin, &state, &load).to_bits());
+    /// assert!(stored > held && held > 0.0);
+    /// ```
+    pub fn energies(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> (f64, f64) {
+        let Some(f) = self.fast.as_ref().filter(|_| load.active) else {
+            return (self.stored_energy(k, state, load), self.history_energy(k, state, load));
+        };
+        let tangential = f.tangential.stored_energy(k, &state[..3], load);
+        let rolling = match &f.rolling {
+            FastRolling::None => None,
+            FastRolling::ConstantTorque(r) => Some(r.stored_energy(k, &[], load)),
+            FastRolling::Epsd2(r) => Some(r.stored_energy(k, &state[3..6], load)),
+        };
+        let held = tangential + if let FastRolling::Epsd2(_) = &f.rolling { rolling.unwrap_or(0.0) } else { 0.0 };
+        let core = [f.hertz.stored_energy(k, &[], load), f.damping.stored_energy(k, &[], load), tangential];
+        (core.into_iter().chain(rolling).sum(), held)
+    }
 }
