@@ -466,6 +466,26 @@ impl WallRt {
         self.centre
     }
 
+    /// A world point in the shape's own frame. A wall that has not turned skips the
+    /// rotation: the identity's products give the same values, but for the sign of
+    /// an exact zero (+0 where the component is -0), which no force depends on.
+    #[inline]
+    fn to_shape(&self, x: &Vec3) -> Vec3 {
+        if self.pose.angle != 0.0 { self.rot.inverse() * (x - self.tr) } else { x - self.tr }
+    }
+
+    /// A point of the shape's frame in the world.
+    #[inline]
+    fn point_to_world(&self, p: &Vec3) -> Vec3 {
+        if self.pose.angle != 0.0 { self.rot * p + self.tr } else { p + self.tr }
+    }
+
+    /// A direction of the shape's frame in the world.
+    #[inline]
+    fn direction_to_world(&self, n: &Vec3) -> Vec3 {
+        if self.pose.angle != 0.0 { self.rot * n } else { *n }
+    }
+
     /// Point and normal (world frame) of a plane whose laws act only on touching: the
     /// walls that the cheap skip tests may pass over.
     fn contact_only_plane(&self) -> Option<(Vec3, Vec3)> {
@@ -493,7 +513,7 @@ impl WallRt {
             Shape::Cylinder { point, axis, radius, length, inside } => {
                 // The axial position, the distance from the axis and so the distance to
                 // the surface change by at most the motion (1-Lipschitz).
-                let rel = self.rot.inverse() * (x - self.tr) - point;
+                let rel = self.to_shape(x) - point;
                 let ax = rel.dot(axis);
                 if let Some(l) = length
                     && (ax < -margin || ax > *l + margin)
@@ -523,8 +543,7 @@ impl WallRt {
                 out.push(Touch { feature: Feature::Face(0), point: x - n * d, normal: n, distance: d });
             }
             Shape::Cylinder { point, axis, radius, length, inside } => {
-                let xl = self.rot.inverse() * (x - self.tr);
-                let rel = xl - point;
+                let rel = self.to_shape(x) - point;
                 let ax = rel.dot(axis);
                 if let Some(l) = length
                     && (ax < 0.0 || ax > *l)
@@ -542,15 +561,19 @@ impl WallRt {
                     return;
                 }
                 let c = point + axis * ax + radial * *radius;
-                out.push(Touch { feature: Feature::Face(0), point: self.rot * c + self.tr, normal: self.rot * n, distance: d });
+                out.push(Touch {
+                    feature: Feature::Face(0),
+                    point: self.point_to_world(&c),
+                    normal: self.direction_to_world(&n),
+                    distance: d,
+                });
             }
             Shape::Mesh(m) => {
-                let xl = self.rot.inverse() * (x - self.tr);
                 let first = out.len();
-                m.touches(&xl, r, out);
+                m.touches(&self.to_shape(x), r, out);
                 for t in &mut out[first..] {
-                    t.point = self.rot * t.point + self.tr;
-                    t.normal = self.rot * t.normal;
+                    t.point = self.point_to_world(&t.point);
+                    t.normal = self.direction_to_world(&t.normal);
                 }
             }
         }
