@@ -360,11 +360,21 @@ struct Pending {
     /// The law whose constants each lane holds.
     lane_law: [u32; LANES],
     len: usize,
+    /// Whether some lane's contact slid at the last step ([`ContactBatch::expect_sliding`]).
+    slid: bool,
 }
 
 impl Pending {
     fn new() -> Self {
-        Pending { batch: ContactBatch::default(), pair: [0; LANES], i: [0; LANES], j: [0; LANES], lane_law: [u32::MAX; LANES], len: 0 }
+        Pending {
+            batch: ContactBatch::default(),
+            pair: [0; LANES],
+            i: [0; LANES],
+            j: [0; LANES],
+            lane_law: [u32::MAX; LANES],
+            len: 0,
+            slid: false,
+        }
     }
 }
 
@@ -871,6 +881,8 @@ impl PairContext<'_> {
                     pending.batch.set_array(l, &input, state);
                 }
                 (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
+                // SAFETY: lk is a pair of this block's arrays (checked with the segment).
+                pending.slid |= unsafe { *data.touch.get_unchecked(lk) } == SLIDING;
                 pending.len += 1;
                 if pending.len == LANES {
                     cur = 1 - cur;
@@ -913,6 +925,7 @@ impl PairContext<'_> {
             // `pairs_batched` checked against the gathers' offsets.
             unsafe { b.gather::<SLOTS>(sources, &pending.i, &pending.j, &pending.pair, data.state, self.rolling.reads_inertia()) };
         }
+        b.expect_sliding(std::mem::take(&mut pending.slid));
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         for l in 0..len {
             let (lk, i, j) = (pending.pair[l], pending.i[l] as usize + lo, pending.j[l] as usize + lo);
@@ -1038,6 +1051,7 @@ impl PairContext<'_> {
                     }
                     pending.batch.set(l, &input, &data.state[lk * stride..lk * stride + law.state_len()]);
                     (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
+                    pending.slid |= data.touch[lk] == SLIDING;
                     pending.len += 1;
                     if pending.len == LANES {
                         cur = 1 - cur;
@@ -1111,6 +1125,7 @@ impl PairContext<'_> {
             return;
         }
         let b = &mut pending.batch;
+        b.expect_sliding(std::mem::take(&mut pending.slid));
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         let slots = self.rolling.slots();
         for l in 0..pending.len {

@@ -405,14 +405,23 @@ fn scene_laws_use_the_fast_path() {
 }
 
 /// The batch kernel against the per-pair pipeline: forces, torques, histories, losses,
-/// with the springs advancing over `spring_dt` (dt in a step, 0 at set-up).
-fn check_batch_against_pipeline(law: &ContactLaw, inputs: &[(PairInput, [f64; 6])], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
+/// with the springs advancing over `spring_dt` (dt in a step, 0 at set-up), told to
+/// expect a sliding lane or not (`ContactBatch::expect_sliding`: its full pass alone,
+/// or the pass without the Coulomb branch first).
+fn check_batch_against_pipeline(
+    law: &ContactLaw,
+    inputs: &[(PairInput, [f64; 6])],
+    dt: f64,
+    spring_dt: f64,
+    expect_sliding: bool,
+) -> Result<(), TestCaseError> {
     let (params, rolling) = law.batch_params().expect("core laws batch");
     let mut batch = ContactBatch::default();
     for (l, (input, state)) in inputs.iter().enumerate() {
         batch.set_params(l, &params);
         batch.set(l, input, &state[..law.state_len()]);
     }
+    batch.expect_sliding(expect_sliding);
     batch.evaluate_springs(rolling, dt, spring_dt);
     for (l, (p, state)) in inputs.iter().enumerate() {
         let d = p.delta;
@@ -458,8 +467,11 @@ fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &
     };
     spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
     let law = law(&spec, &glass_pair(restitution, mu, mu_r));
-    check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7)?;
-    check_batch_against_pipeline(&law, inputs, 1e-7, 0.0)
+    for expect_sliding in [false, true] {
+        check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7, expect_sliding)?;
+        check_batch_against_pipeline(&law, inputs, 1e-7, 0.0, expect_sliding)?;
+    }
+    Ok(())
 }
 
 fn vec3_in(r: f64) -> impl Strategy<Value = Vec3> {

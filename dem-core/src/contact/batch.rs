@@ -684,9 +684,21 @@ pub struct ContactBatch {
     /// [`ContactLoad::friction_loss`](crate::contact::ContactLoad::friction_loss); for an
     /// inactive lane see [`released_energy`](Self::released_energy).
     pub friction_loss: Lanes,
+    /// Whether some lane is expected to slide ([`expect_sliding`](Self::expect_sliding)).
+    sliding_expected: bool,
 }
 
 impl ContactBatch {
+    /// Tells the next evaluation whether some lane will probably slide (its contact slid
+    /// at the last step): then the kernel runs its full pass alone, not the pass without
+    /// the Coulomb branch first (see [`run`](Self::run)). The result is the same bits
+    /// either way; a flowing pile, where most batches hold a sliding contact, saves the
+    /// first pass.
+    #[inline(always)]
+    pub fn expect_sliding(&mut self, yes: bool) {
+        self.sliding_expected = yes;
+    }
+
     /// Sets the law constants of lane `l` (they stay until set again).
     #[inline(always)]
     pub fn set_params(&mut self, l: usize, q: &BatchParams) {
@@ -923,10 +935,11 @@ impl ContactBatch {
     /// the settled bed, 1 % of its batches), so a first pass leaves the Coulomb branch
     /// (a square root and two divisions) out and says whether any lane slides; only then
     /// is the batch evaluated again, in full (the input history is never overwritten).
-    /// Lanes that do not slide get the same bits either way.
+    /// Lanes that do not slide get the same bits either way. Where a lane is expected to
+    /// slide ([`expect_sliding`](Self::expect_sliding)), the full pass runs alone.
     #[inline(always)]
     fn run<S: Stages>(&mut self, dt: f64, spring_dt: f64) {
-        if self.lanes::<S, false>(dt, spring_dt) {
+        if self.sliding_expected || self.lanes::<S, false>(dt, spring_dt) {
             self.lanes::<S, true>(dt, spring_dt);
         }
     }
