@@ -22,12 +22,20 @@ const MAX_CELLS: usize = 1 << 26;
 /// One block's row lengths and (neighbour, periodic image) entries.
 type BlockRows = (Vec<u32>, Vec<(u32, u8)>);
 
-/// A linked-cell grid over the domain, with particles sorted by cell.
+/// A linked-cell grid over the domain, with particles sorted by cell. Only the box of
+/// cells that holds particles is stored (on the axes that are not periodic): a pile in
+/// a tall domain fills a few percent of its cells, and a list build would otherwise sweep
+/// and allocate all of them. The box's cells are ordered as the whole grid's, so the
+/// particle order and the list do not depend on it.
 #[derive(Clone, Debug)]
 pub struct CellGrid {
     lo: [f64; 3],
     inv_cell: [f64; 3],
+    /// The domain's cells per axis.
     dims: [usize; 3],
+    /// The first cell of the box per axis, and the box's cells per axis.
+    origin: [usize; 3],
+    box_dims: [usize; 3],
     periodic: [bool; 3],
     /// The axes from slowest to fastest in the cell order: the axis with the most cells
     /// is the slowest, so that the cells of one step along it (the farthest a neighbour
@@ -40,7 +48,9 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    fn cell_of(&self, x: &Vec3) -> [usize; 3] {
+    /// The cell of the domain's grid that holds `x` (the edge cell beyond a wall that
+    /// is not periodic).
+    fn domain_cell_of(&self, x: &Vec3) -> [usize; 3] {
         let mut c = [0usize; 3];
         for a in 0..3 {
             let f = ((x[a] - self.lo[a]) * self.inv_cell[a]).floor();
@@ -51,15 +61,26 @@ impl CellGrid {
         c
     }
 
+    /// The cell of the box that holds `x`, which must lie in the box.
+    fn cell_of(&self, x: &Vec3) -> [usize; 3] {
+        let c = self.domain_cell_of(x);
+        [0, 1, 2].map(|a| c[a] - self.origin[a])
+    }
+
     #[inline]
     fn flat(&self, c: [usize; 3]) -> usize {
         let [slow, mid, fast] = self.axes;
-        (c[slow] * self.dims[mid] + c[mid]) * self.dims[fast] + c[fast]
+        (c[slow] * self.box_dims[mid] + c[mid]) * self.box_dims[fast] + c[fast]
     }
 
-    /// Grid dimensions.
+    /// Grid dimensions (of the domain; [`box_dims`](Self::box_dims) are the stored box's).
     pub fn dims(&self) -> [usize; 3] {
         self.dims
+    }
+
+    /// Dimensions of the box of cells that holds the particles.
+    pub fn box_dims(&self) -> [usize; 3] {
+        self.box_dims
     }
 }
 
@@ -224,8 +245,23 @@ impl NeighbourSearch {
         // Most cells first; ties keep z, y, x (the order of a tall box).
         let mut axes = [2, 1, 0];
         axes.sort_by_key(|&a| std::cmp::Reverse(dims[a]));
-        let mut grid = CellGrid { lo: domain.lo, inv_cell, dims, periodic: domain.periodic, axes, start: Vec::new() };
-        let ncell = dims.iter().product::<usize>();
+        let mut grid =
+            CellGrid { lo: domain.lo, inv_cell, dims, origin: [0; 3], box_dims: dims, periodic: domain.periodic, axes, start: Vec::new() };
+        // The box of cells that holds the particles, on the axes that are not periodic.
+        let (first, last) = pos
+            .par_iter()
+            .map(|x| {
+                let c = grid.domain_cell_of(x);
+                (c, c)
+            })
+            .reduce(
+                || ([usize::MAX; 3], [0; 3]),
+                |(a0, a1), (b0, b1)| ([0, 1, 2].map(|a| a0[a].min(b0[a])), [0, 1, 2].map(|a| a1[a].max(b1[a]))),
+            );
+        for a in (0..3).filter(|&a| !domain.periodic[a]) {
+            (grid.origin[a], grid.box_dims[a]) = if pos.is_empty() { (0, 1) } else { (first[a], last[a] - first[a] + 1) };
+        }
+        let ncell = grid.box_dims.iter().product::<usize>();
         let cell: Vec<u32> = pos.par_iter().map(|x| grid.flat(grid.cell_of(x)) as u32).collect();
         let mut start = vec![0u32; ncell + 1];
         for &c in &cell {
@@ -263,7 +299,8 @@ impl NeighbourSearch {
     pub fn build(&mut self, grid: &CellGrid, domain: &Domain, pos: &[Vec3], radius: &[f64], frozen: &[bool]) {
         let n = pos.len();
         let extra = self.reach + self.skin;
-        let dims = grid.dims;
+        // The box's cells (on periodic axes, the domain's).
+        let dims = grid.box_dims;
         let periodic = domain.any_periodic();
         let block_rows = |b: usize| -> BlockRows {
             let mut lens = Vec::with_capacity(BLOCK);

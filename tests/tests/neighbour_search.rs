@@ -39,12 +39,19 @@ fn check_box(periodic: [bool; 3], reach: f64, seed: u64, l: [f64; 3]) {
     let domain = Domain { lo: [0.0; 3], hi: l, periodic };
     // Radii 1 mm to 3 mm (1:3), 600 particles: the cell size follows the largest.
     let (pos, radius) = cloud(600, l, 1e-3, 3e-3, seed);
+    check_list(&domain, &pos, &radius, reach);
+}
+
+/// The list of the particles `pos` (radii `radius`, the largest below 3 mm) in `domain`
+/// against brute force; returns the grid.
+fn check_list(domain: &Domain, pos: &[Vec3], radius: &[f64], reach: f64) -> dem_core::neighbour::CellGrid {
+    let periodic = domain.periodic;
     let skin = 4e-4;
     let mut search = NeighbourSearch::new(skin, reach);
-    let (grid, order) = search.plan(&domain, &pos, 3e-3).unwrap();
+    let (grid, order) = search.plan(domain, pos, 3e-3).unwrap();
     let sorted: Vec<Vec3> = order.iter().map(|&o| pos[o as usize]).collect();
     let sorted_r: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
-    search.build(&grid, &domain, &sorted, &sorted_r, &vec![false; pos.len()]);
+    search.build(&grid, domain, &sorted, &sorted_r, &vec![false; pos.len()]);
     let firsts = search.list.firsts();
     let listed: BTreeSet<(usize, usize)> = firsts
         .iter()
@@ -55,7 +62,7 @@ fn check_box(periodic: [bool; 3], reach: f64, seed: u64, l: [f64; 3]) {
         })
         .collect();
     assert_eq!(listed.len(), search.list.len(), "no pair listed twice");
-    let expected = brute_force(&domain, &pos, &radius, reach + skin);
+    let expected = brute_force(domain, pos, radius, reach + skin);
     assert!(!expected.is_empty());
     assert_eq!(listed, expected, "the list equals the brute-force pair set (periodic {periodic:?}, reach {reach})");
     // Rows are sorted and every j is above its row (the half list the pair loop relies on).
@@ -74,6 +81,34 @@ fn check_box(periodic: [bool; 3], reach: f64, seed: u64, l: [f64; 3]) {
             assert!((raw + shifts[search.list.images[k] as usize] - d).norm() < 1e-15);
         }
     }
+    grid
+}
+
+#[test]
+fn a_small_cloud_in_a_large_domain_keeps_only_its_cells() {
+    // 600 spheres in a 5 cm cube high in a domain 1 m tall and 20 cm wide (a pile's tall
+    // domain): the grid keeps the box of cells they occupy (8 or 9 a side of 31 x 31 x 156),
+    // and the list is still exact. With periodic sides the box spans those axes whole.
+    for (k, periodic) in [[false; 3], [true, true, false]].into_iter().enumerate() {
+        let domain = Domain { lo: [-0.1, -0.1, 0.0], hi: [0.1, 0.1, 1.0], periodic };
+        let (pos, radius) = cloud(600, [0.05; 3], 1e-3, 3e-3, 30 + k as u64);
+        let pos: Vec<Vec3> = pos.iter().map(|x| x + Vec3::new(-0.02, 0.03, 0.61)).collect();
+        let grid = check_list(&domain, &pos, &radius, 0.0);
+        let (full, kept) = (grid.dims(), grid.box_dims());
+        assert_eq!(full, [31, 31, 156], "cells of 2 r_max + skin = 6.4 mm");
+        for a in 0..3 {
+            let expected = if periodic[a] { full[a] } else { 9 };
+            assert!(kept[a] <= expected && kept[a] >= 8, "axis {a}: {kept:?} of {full:?}");
+        }
+    }
+    // Particles beyond a wall that is not periodic (the list build clamps them into the
+    // edge cells) are listed too.
+    let domain = Domain { lo: [0.0; 3], hi: [0.05; 3], periodic: [false; 3] };
+    let (mut pos, radius) = cloud(600, [0.05; 3], 1e-3, 3e-3, 40);
+    for x in pos.iter_mut().take(50) {
+        x.z += 0.052;
+    }
+    check_list(&domain, &pos, &radius, 0.0);
 }
 
 #[test]
