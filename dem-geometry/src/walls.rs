@@ -999,8 +999,9 @@ impl ForceProvider for Walls {
 
     fn on_reorder(&mut self, order: &[u32], _particles: &Particles) {
         self.near = None;
-        let old = std::mem::take(&mut self.hist);
-        self.hist = order.iter().map(|&o| old.get(o as usize).cloned().unwrap_or_default()).collect();
+        // Moved, not copied (`order` names each kept particle once).
+        let mut old = std::mem::take(&mut self.hist);
+        self.hist = order.iter().map(|&o| old.get_mut(o as usize).map(std::mem::take).unwrap_or_default()).collect();
     }
 
     /// Marks the particles that may reach a wall before the next list build, or before
