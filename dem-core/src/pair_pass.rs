@@ -233,16 +233,11 @@ struct Losses {
     damping: f64,
     friction: f64,
     released: f64,
-    /// Batches evaluated, and those in which a lane slid ([`PassSums::batches`]).
-    batches: u64,
-    sliding: u64,
 }
 
 impl Losses {
     /// (damping, friction) with the released energy counted as friction.
-    fn total(self, data: &mut PairData) -> (f64, f64) {
-        data.batches += self.batches;
-        data.sliding += self.sliding;
+    fn total(self) -> (f64, f64) {
         (self.damping, self.friction + self.released)
     }
 }
@@ -254,10 +249,6 @@ pub(crate) struct PairData<'a> {
     pub touch: &'a mut [u8],
     /// Contact history, `stride` slots per pair.
     pub state: &'a mut [f64],
-    /// Batches of the kernel evaluated on these pairs, and those that ran its full pass
-    /// ([`ContactBatch::slid`]).
-    pub batches: u64,
-    pub sliding: u64,
 }
 
 /// What [`PairContext::run`] returns.
@@ -271,9 +262,6 @@ pub(crate) struct PassSums {
     /// done while another thread still worked, or waiting while one thread ran the far
     /// pairs (0 on one thread).
     pub idle: f64,
-    /// Batches of the kernel evaluated, and those in which some lane slid.
-    pub batches: u64,
-    pub sliding_batches: u64,
 }
 
 /// How the rows are cut into blocks, derived from the list at every build.
@@ -359,9 +347,6 @@ pub(crate) struct PairContext<'a> {
     pub spring_dt: f64,
     /// Largest reach of any law [m].
     pub reach: f64,
-    /// Whether batches are told which of their contacts slid at the last step
-    /// ([`ContactBatch::expect_sliding`]): worth its cost per contact where many slide.
-    pub expect_sliding: bool,
 }
 
 /// Pairs waiting in a batch.
@@ -577,7 +562,7 @@ impl PairContext<'_> {
             let (t0, t1) = std::mem::take(&mut t).split_at_mut(len);
             let (s0, s1) = std::mem::take(&mut s).split_at_mut(len * self.stride);
             (t, s) = (t1, s1);
-            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0, batches: 0, sliding: 0 }, (0.0, 0.0))));
+            blocks.push(Mutex::new((PairData { base: offsets[r0] as usize, touch: t0, state: s0 }, (0.0, 0.0))));
         }
         let order: Vec<usize> = (0..nb).step_by(2).chain((1..nb).step_by(2)).collect();
         let next = AtomicUsize::new(0);
@@ -649,19 +634,16 @@ impl PairContext<'_> {
         let idle = if threads > 1 { busy.iter().map(|b| (span - b).max(0.0)).sum() } else { 0.0 };
         // The losses in block order (even, then odd), then the far pairs'.
         let mut losses = (0.0, 0.0);
-        let mut counts = [0u64; 2];
         let mut blocks: Vec<_> = blocks.into_iter().map(|m| m.into_inner().expect("no task panicked")).collect();
         for &b in &order {
             losses.0 += blocks[b].1.0;
             losses.1 += blocks[b].1.1;
-            counts[0] += blocks[b].0.batches;
-            counts[1] += blocks[b].0.sliding;
         }
         drop(blocks.drain(..));
         let far = Instant::now();
         if !self.schedule.far_rows.is_empty() {
             let tail = |&i: &u32| self.schedule.near_end[i as usize] as usize..offsets[i as usize + 1] as usize;
-            let mut data = PairData { base: 0, touch, state, batches: 0, sliding: 0 };
+            let mut data = PairData { base: 0, touch, state };
             // SAFETY: every task is done; these are the only views.
             let (bodies, mut sink) = unsafe { (arrays.bodies(0, n), arrays.sink(0, n)) };
             let (dl, fl) = match uniform {
@@ -670,12 +652,10 @@ impl PairContext<'_> {
             };
             losses.0 += dl;
             losses.1 += fl;
-            counts[0] += data.batches;
-            counts[1] += data.sliding;
         }
         // The far pairs run on one thread while the others wait.
         let idle = idle + (threads - 1) as f64 * far.elapsed().as_secs_f64();
-        PassSums { damping_loss: losses.0, friction_loss: losses.1, idle, batches: counts[0], sliding_batches: counts[1] }
+        PassSums { damping_loss: losses.0, friction_loss: losses.1, idle }
     }
 
     /// History slots per pair when every law batches (with the same kernel): the pair
@@ -902,7 +882,7 @@ impl PairContext<'_> {
                 }
                 (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
                 // SAFETY: lk is a pair of this block's arrays (checked with the segment).
-                pending.slid |= self.expect_sliding && unsafe { *data.touch.get_unchecked(lk) } == SLIDING;
+                pending.slid |= unsafe { *data.touch.get_unchecked(lk) } == SLIDING;
                 pending.len += 1;
                 if pending.len == LANES {
                     cur = 1 - cur;
@@ -913,7 +893,7 @@ impl PairContext<'_> {
         let sources = gathers.then_some(&sources);
         self.flush_batched::<SLOTS>(&mut queue[1 - cur], sources, lo, data, sink, &mut losses);
         self.flush_batched::<SLOTS>(&mut queue[cur], sources, lo, data, sink, &mut losses);
-        losses.total(data)
+        losses.total()
     }
 
     /// [`flush`](Self::flush) for [`pairs_batched`](Self::pairs_batched): with
@@ -947,8 +927,6 @@ impl PairContext<'_> {
         }
         b.expect_sliding(std::mem::take(&mut pending.slid));
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
-        losses.batches += 1;
-        losses.sliding += u64::from(b.slid());
         for l in 0..len {
             let (lk, i, j) = (pending.pair[l], pending.i[l] as usize + lo, pending.j[l] as usize + lo);
             let lk = lk as usize;
@@ -1073,7 +1051,7 @@ impl PairContext<'_> {
                     }
                     pending.batch.set(l, &input, &data.state[lk * stride..lk * stride + law.state_len()]);
                     (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
-                    pending.slid |= self.expect_sliding && data.touch[lk] == SLIDING;
+                    pending.slid |= data.touch[lk] == SLIDING;
                     pending.len += 1;
                     if pending.len == LANES {
                         cur = 1 - cur;
@@ -1100,7 +1078,7 @@ impl PairContext<'_> {
         }
         self.flush(&mut queue[1 - cur], data, sink, &mut losses);
         self.flush(&mut queue[cur], data, sink, &mut losses);
-        losses.total(data)
+        losses.total()
     }
 
     /// Drops the history `state` of the pair `k` = (i, j), whose contact ended (its
@@ -1149,8 +1127,6 @@ impl PairContext<'_> {
         let b = &mut pending.batch;
         b.expect_sliding(std::mem::take(&mut pending.slid));
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
-        losses.batches += 1;
-        losses.sliding += u64::from(b.slid());
         let slots = self.rolling.slots();
         for l in 0..pending.len {
             let (lk, i, j) = (pending.pair[l] as usize, pending.i[l], pending.j[l]);

@@ -686,8 +686,6 @@ pub struct ContactBatch {
     pub friction_loss: Lanes,
     /// Whether some lane is expected to slide ([`expect_sliding`](Self::expect_sliding)).
     sliding_expected: bool,
-    /// Whether the last evaluation ran the full pass ([`slid`](Self::slid)).
-    any_slid: bool,
 }
 
 impl ContactBatch {
@@ -699,14 +697,6 @@ impl ContactBatch {
     #[inline(always)]
     pub fn expect_sliding(&mut self, yes: bool) {
         self.sliding_expected = yes;
-    }
-
-    /// Whether the last evaluation ran the full pass: some lane slid, or one was
-    /// expected to ([`expect_sliding`](Self::expect_sliding); set lanes and stale ones
-    /// alike).
-    #[inline(always)]
-    pub fn slid(&self) -> bool {
-        self.any_slid
     }
 
     /// Sets the law constants of lane `l` (they stay until set again).
@@ -949,11 +939,9 @@ impl ContactBatch {
     /// slide ([`expect_sliding`](Self::expect_sliding)), the full pass runs alone.
     #[inline(always)]
     fn run<S: Stages>(&mut self, dt: f64, spring_dt: f64) {
-        let full = self.sliding_expected || self.lanes::<S, false>(dt, spring_dt);
-        if full {
+        if self.sliding_expected || self.lanes::<S, false>(dt, spring_dt) {
             self.lanes::<S, true>(dt, spring_dt);
         }
-        self.any_slid = full;
     }
 
     /// One pass over the lanes: kinematics, then each stage's lane function in stage

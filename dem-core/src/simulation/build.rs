@@ -115,7 +115,6 @@ impl Simulation {
             omega_pred: Vec::new(),
             next_far: None,
             index_by_id: Vec::new(),
-            expect_sliding: false,
             damping_loss: 0.0,
             friction_loss: 0.0,
             limit,

@@ -131,9 +131,6 @@ pub struct Simulation {
     /// kick predicted (`None`: unknown, the state has been changed since).
     next_far: Option<bool>,
     index_by_id: Vec<u32>,
-    /// Whether the pair loop's batches are told which contacts slid last time
-    /// ([`PairContext::expect_sliding`], set from the last pass).
-    expect_sliding: bool,
     damping_loss: f64,
     friction_loss: f64,
     limit: TimeStepLimit,

@@ -2,10 +2,6 @@
 
 use super::*;
 
-/// The share of the kernel's batches holding a sliding lane above which the pair loop
-/// tells batches which contacts slid last time ([`PairContext::expect_sliding`]).
-const EXPECT_SLIDING: f64 = 0.25;
-
 impl Simulation {
     /// Contact forces of every pair, summed per particle. With `account` the dissipated
     /// energy is added to the budget; `zeroed`: the force and torque sums are already
@@ -21,22 +17,7 @@ impl Simulation {
             self.vel_pred.clone_from(&self.particles.vel);
             self.omega_pred.clone_from(&self.particles.omega);
         }
-        let Simulation {
-            particles: p,
-            search,
-            laws,
-            law_index,
-            ntypes,
-            stride,
-            state,
-            touch,
-            domain,
-            dt,
-            vel_pred,
-            omega_pred,
-            expect_sliding,
-            ..
-        } = self;
+        let Simulation { particles: p, search, laws, law_index, ntypes, stride, state, touch, domain, dt, vel_pred, omega_pred, .. } = self;
         let ctx = PairContext {
             list: &search.list,
             schedule: &self.schedule,
@@ -51,7 +32,6 @@ impl Simulation {
             dt: *dt,
             spring_dt: springs.dt(*dt),
             reach: search.reach,
-            expect_sliding: *expect_sliding,
         };
         if drift.is_none() {
             if !zeroed {
@@ -61,15 +41,8 @@ impl Simulation {
             p.coordination.par_iter_mut().for_each(|c| *c = 0);
         }
         let arrays = Arrays::new(p, vel_pred, omega_pred);
-        let pairs = PairData { base: 0, touch, state, batches: 0, sliding: 0 };
+        let pairs = PairData { base: 0, touch, state };
         let sums = ctx.run(&arrays, pairs, drift);
-        // Batches are told which of their contacts slid last time while at least one in
-        // EXPECT_SLIDING of them holds a sliding lane (the telling costs a few instructions
-        // a contact; a flowing pile has 96-99 %, a settled bed 1 %). Either way gives the
-        // same bits.
-        if sums.batches > 0 {
-            self.expect_sliding = sums.sliding_batches as f64 > EXPECT_SLIDING * sums.batches as f64;
-        }
         if account {
             self.damping_loss += sums.damping_loss;
             self.friction_loss += sums.friction_loss;
