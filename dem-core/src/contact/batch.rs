@@ -691,7 +691,7 @@ pub struct ContactBatch {
 impl ContactBatch {
     /// Tells the next evaluation whether some lane will probably slide (its contact slid
     /// at the last step): then the kernel runs its full pass alone, not the pass without
-    /// the Coulomb branch first (see [`run`](Self::run)). The result is the same bits
+    /// the Coulomb branch first (see `evaluate_springs`). The result is the same bits
     /// either way; a flowing pile, where most batches hold a sliding contact, saves the
     /// first pass.
     #[inline(always)]
