@@ -247,7 +247,9 @@ impl NeighbourSearch {
         axes.sort_by_key(|&a| std::cmp::Reverse(dims[a]));
         let mut grid =
             CellGrid { lo: domain.lo, inv_cell, dims, origin: [0; 3], box_dims: dims, periodic: domain.periodic, axes, start: Vec::new() };
-        // The box of cells that holds the particles, on the axes that are not periodic.
+        // The box of cells that holds the particles, on the axes that are not periodic
+        // (each particle's cell is found again below rather than kept: 24 bytes a
+        // particle at the build's memory peak against a few operations).
         let (first, last) = pos
             .par_iter()
             .map(|x| {

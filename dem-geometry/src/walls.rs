@@ -528,19 +528,26 @@ impl WallRt {
         }
     }
 
+    /// The contact of a sphere of radius `r` at `x` with the plane through `p` of normal
+    /// `n` (world frame), if they touch.
+    #[inline]
+    fn plane_touch(p: &Vec3, n: &Vec3, x: &Vec3, r: f64) -> Option<Touch> {
+        let mut d = (x - p).dot(n);
+        if d >= r {
+            return None;
+        }
+        if d.abs() < 1e-12 * r {
+            d = 1e-12 * r;
+        }
+        Some(Touch { feature: Feature::Face(0), point: x - n * d, normal: *n, distance: d })
+    }
+
     /// Contacts of a sphere (world frame).
     fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
         match &self.wall.shape {
             Shape::Plane { .. } => {
                 let (p, n) = self.plane.expect("set by update_transform");
-                let mut d = (x - p).dot(&n);
-                if d >= r {
-                    return;
-                }
-                if d.abs() < 1e-12 * r {
-                    d = 1e-12 * r;
-                }
-                out.push(Touch { feature: Feature::Face(0), point: x - n * d, normal: n, distance: d });
+                out.extend(Self::plane_touch(&p, &n, x, r));
             }
             Shape::Cylinder { point, axis, radius, length, inside } => {
                 let rel = self.to_shape(x) - point;
@@ -903,16 +910,9 @@ fn particle_walls(
         let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
         let one;
         let touches: &[Touch] = if let Some((point, normal)) = &w.plane {
-            // A plane: its one contact here, with the operations of `WallRt::touches`.
-            let rr = r + reach;
-            let mut d = (x - point).dot(normal);
-            if d >= rr {
-                continue;
-            }
-            if d.abs() < 1e-12 * rr {
-                d = 1e-12 * rr;
-            }
-            one = [Touch { feature: Feature::Face(0), point: x - normal * d, normal: *normal, distance: d }];
+            // A plane: its one contact here, without the general list.
+            let Some(t) = WallRt::plane_touch(point, normal, &x, r + reach) else { continue };
+            one = [t];
             &one
         } else {
             buf.clear();
