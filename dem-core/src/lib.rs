@@ -49,6 +49,7 @@
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctest;
 
+mod awake;
 pub mod bench_scenes;
 pub mod builder;
 pub mod cache;

@@ -120,6 +120,7 @@ impl Simulation {
             limit,
             providers: Vec::new(),
             pool: Arc::new(pool),
+            awake: Default::default(),
             threads,
             series: None,
             removed_count: 0,

@@ -136,6 +136,8 @@ pub struct Simulation {
     limit: TimeStepLimit,
     providers: Vec<Box<dyn ForceProvider>>,
     pool: Arc<rayon::ThreadPool>,
+    /// The pool's other threads kept awake between a step's parallel passes.
+    awake: crate::awake::Awake,
     threads: usize,
     series: Option<FrameSeries>,
     /// Particles removed so far, and the kinetic plus potential energy they took.

@@ -152,6 +152,9 @@ impl Simulation {
 
     pub(super) fn step_inner(&mut self) -> Result<(), RunError> {
         let t0 = Instant::now();
+        if self.threads > 1 {
+            self.awake.arm();
+        }
         let (dt, half) = (self.dt, 0.5 * self.dt);
         let n = self.particles.len();
         self.vel_pred.resize(n, Vec3::zeros());
