@@ -546,6 +546,153 @@ proptest! {
     }
 }
 
+/// One particle-wall contact before the law is known: radius, the distance from the
+/// surface to the centre (as a fraction of the radius), the normal, the particle's
+/// velocity, spin and their predictions, the wall's velocity at the contact and its
+/// spin, the tangential and rolling histories, and whether a cohesion effect holds the
+/// contact from the last step.
+type WallLane = (f64, f64, Vec3, [Vec3; 4], Vec3, Vec3, [f64; 6], bool);
+
+fn wall_lane() -> impl Strategy<Value = WallLane> {
+    (
+        (1e-4f64..1e-2, 0.95f64..1.02, vec3_in(1.0), 0usize..4),
+        (vec3_in(2.0), vec3_in(50.0), vec3_in(2.0), vec3_in(50.0)),
+        (vec3_in(0.5), vec3_in(5.0), 0usize..3, 0usize..3, vec3_in(1e-4), vec3_in(1e-3), any::<bool>()),
+    )
+        .prop_map(|((r, frac, dir, near), (v, w, vp, wp), (vc, ww, h, hr, s, m, held))| {
+            // One in four within a step's travel of touching.
+            let frac = if near == 0 { 1.0 - (1.0 - frac) * 1e-4 } else { frac };
+            let n = if dir.norm() > 1e-3 { dir.normalize() } else { Vec3::z() };
+            let (scale, scale_r) = ([0.0, 1e-3, 1.0][h], [0.0, 1e-3, 1.0][hr]);
+            let state = [s.x * scale, s.y * scale, s.z * scale, m.x * scale_r, m.y * scale_r, m.z * scale_r];
+            (r, frac, n, [v, w, vp, wp], vc, ww, state, held)
+        })
+}
+
+/// A wall lane's history in the law's layout: with a cohesion slot first where the law
+/// has one (JKR keeps R*^(1/3) there while the contact holds, 0 otherwise).
+fn wall_history(law: &ContactLaw, lane: &WallLane) -> Vec<f64> {
+    let (r, state, held) = (lane.0, lane.6, lane.7);
+    match law.state_len() {
+        7 => std::iter::once(if held { r.cbrt() } else { 0.0 }).chain(state).collect(),
+        len => state[..len].to_vec(),
+    }
+}
+
+/// The kernel on wall lanes ([`ContactBatch::evaluate_walls`], as the walls' flat pass
+/// fills them) against `ContactLaw::evaluate` on `ContactKinematics::against_wall` with
+/// its prediction, the per-contact path of the walls: every output bit for bit.
+fn check_wall_lanes(law: &ContactLaw, lanes: &[WallLane], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
+    let (params, kernel) = law.batch_params().expect("core laws batch");
+    let mut batch = ContactBatch::default();
+    for (l, lane) in lanes.iter().enumerate() {
+        let &(r, frac, n, [v, w, vp, wp], vc, ww, ..) = lane;
+        let d = r * frac;
+        let m = GLASS.sphere_mass(r);
+        let input = PairInput {
+            delta: n * d,
+            r_i: r,
+            r_j: 0.0,
+            r_eff: r,
+            m_eff: m,
+            inv_inertia_sum: 1.0 / (0.4 * m * r * r),
+            dv: v - vc,
+            w_i: w,
+            w_j: ww,
+            dv_pred: vp - vc,
+            w_i_pred: wp,
+            w_j_pred: ww,
+        };
+        batch.set_params(l, &params);
+        batch.set_wall(l, &input, d, &wall_history(law, lane));
+    }
+    batch.evaluate_walls(kernel, dt, spring_dt);
+    let lane3 = |a: &[[f64; LANES]; 3], l: usize| Vec3::new(a[0][l], a[1][l], a[2][l]);
+    let bits = |v: Vec3| v.map(f64::to_bits);
+    for (l, lane) in lanes.iter().enumerate() {
+        let &(r, frac, n, [v, w, vp, wp], vc, ww, ..) = lane;
+        let d = r * frac;
+        let m = GLASS.sphere_mass(r);
+        let inv_inertia = 1.0 / (0.4 * m * r * r);
+        let mut kin =
+            ContactKinematics::against_wall(n * d, d, r, m, 1.0 / inv_inertia, &v, &w, &vc, &ww, dt).with_prediction([&vp, &vc, &wp, &ww]);
+        kin.spring_dt = spring_dt;
+        let mut st = wall_history(law, lane);
+        let load = law.evaluate(&kin, &mut st);
+        prop_assert_eq!(batch.active[l], load.active, "lane {}: active", l);
+        for (c, s) in st.iter().enumerate() {
+            prop_assert_eq!(batch.state_out[c][l].to_bits(), s.to_bits(), "lane {}: history slot {}", l, c);
+        }
+        if !load.active {
+            continue;
+        }
+        prop_assert_eq!(batch.sliding[l], load.sliding, "lane {}: sliding", l);
+        let f = kin.normal * load.normal_force() + load.tangential;
+        let t = load.rolling_torque - kin.normal.cross(&load.tangential) * kin.lever_i;
+        prop_assert_eq!(bits(lane3(&batch.force, l)), bits(f), "lane {}: force", l);
+        prop_assert_eq!(bits(lane3(&batch.torque_i, l)), bits(t), "lane {}: torque", l);
+        prop_assert_eq!(bits(lane3(&batch.rolling_torque, l)), bits(load.rolling_torque), "lane {}: rolling torque", l);
+        prop_assert_eq!(batch.damping_loss[l].to_bits(), load.damping_loss.to_bits(), "lane {}: damping loss", l);
+        prop_assert_eq!(batch.friction_loss[l].to_bits(), load.friction_loss.to_bits(), "lane {}: friction loss", l);
+        prop_assert_eq!(batch.tangential_stiffness[l].to_bits(), load.tangential_stiffness.to_bits(), "lane {}: stiffness", l);
+        prop_assert_eq!(batch.wall_overlap[l].to_bits(), kin.overlap.to_bits(), "lane {}: overlap", l);
+        // The walls book the energies from the overlap, the radius, the stiffness and the
+        // history alone: what the core law's energies read.
+        let mut bare =
+            ContactKinematics::against_wall(n * d, d, r, 0.0, 0.0, &Vec3::zeros(), &Vec3::zeros(), &Vec3::zeros(), &Vec3::zeros(), dt);
+        (bare.normal, bare.overlap, bare.r_eff) = (Vec3::zeros(), batch.wall_overlap[l], r);
+        let partial = ContactLoad { active: true, tangential_stiffness: batch.tangential_stiffness[l], ..ContactLoad::default() };
+        let (e, eb) = (law.energies(&kin, &st, &load), law.energies(&bare, &st, &partial));
+        prop_assert_eq!((e.0.to_bits(), e.1.to_bits()), (eb.0.to_bits(), eb.1.to_bits()), "lane {}: energies {:?} != {:?}", l, e, eb);
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Every lane of a batch of particle-wall contacts equals the law on one contact, bit
+    /// for bit, for every core law variant, in a step and at set-up (springs held).
+    #[test]
+    fn wall_lanes_equal_the_law_on_one_wall_contact(
+        variant in 0usize..6,
+        restitution in 0.05f64..1.0,
+        mu in 0.0f64..1.2,
+        mu_r in 0.0f64..0.3,
+        lanes in proptest::collection::vec(wall_lane(), LANES),
+    ) {
+        let mut spec = match variant / 2 {
+            0 => LawSpec::default(),
+            1 => LawSpec::with_rolling("constant_torque"),
+            _ => LawSpec::with_rolling("epsd2"),
+        };
+        spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
+        let mut pair = glass_pair(restitution, mu, mu_r);
+        pair.wall = true;
+        let law = law(&spec, &pair);
+        check_wall_lanes(&law, &lanes, 1e-7, 1e-7)?;
+        check_wall_lanes(&law, &lanes, 1e-7, 0.0)?;
+    }
+
+    /// The same with a cohesion effect (`jkr`, contacts held apart on its necking branch
+    /// included, or `sjkr`), on the soft material where JKR's reach is a visible part of
+    /// the radius.
+    #[test]
+    fn wall_lanes_with_cohesion_equal_the_law_on_one_wall_contact(
+        variant in 0usize..6,
+        jkr in any::<bool>(),
+        gamma in 0.0f64..2.0,
+        k in 0.0f64..1e6,
+        lanes in proptest::collection::vec(wall_lane(), LANES),
+    ) {
+        let mut pair = soft_pair(0.5, 0.5, 0.1);
+        pair.wall = true;
+        let law = cohesion_law(variant, jkr, gamma, k, &pair);
+        check_wall_lanes(&law, &lanes, 1e-7, 1e-7)?;
+        check_wall_lanes(&law, &lanes, 1e-7, 0.0)?;
+    }
+}
+
 /// The soft material of the JKR reference example (physics reference 3.1): E = 1e7 Pa,
 /// nu = 0.3, rho = 2500 kg/m^3, where the JKR reach is a visible fraction of the radius.
 fn soft_pair(restitution: f64, static_friction: f64, rolling_friction: f64) -> PairProperties {

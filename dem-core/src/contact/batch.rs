@@ -152,6 +152,11 @@ impl NormalLane {
 /// contacts at once and the effect's own `apply` runs for one ([`apply_lane`]), so that
 /// both paths give the same bits. Registered with
 /// [`EffectRegistry::add_batched`](super::EffectRegistry::add_batched).
+///
+/// The effect's `ContactEffect::stored_energy` may read no more than the overlap and
+/// effective radius of the kinematics, the tangential stiffness of the load and its
+/// history (JKR and SJKR store none): the walls book a batched lane's energies from
+/// those alone ([`ContactBatch::wall_overlap`]).
 pub trait LaneCohesion: Copy + Send + Sync + 'static {
     /// History slots, as [`ContactEffect::state_len`](super::ContactEffect::state_len)
     /// (at most [`COHESION_SLOTS`]).
@@ -285,6 +290,8 @@ pub struct KernelFns {
     slots: usize,
     reads_inertia: bool,
     run: KernelFn,
+    /// The kernel on particle-wall lanes ([`ContactBatch::evaluate_walls`]).
+    run_walls: KernelFn,
     released: ReleasedFn,
     params: ParamsFn,
 }
@@ -309,7 +316,8 @@ impl KernelFns {
                 || <S::Damping>::READS_INERTIA
                 || <S::Tangential>::READS_INERTIA
                 || <S::Rolling>::READS_INERTIA,
-            run: dispatch::<S>,
+            run: dispatch::<S, false>,
+            run_walls: dispatch::<S, true>,
             released: released::<S>,
             params: params::<S>,
         }
@@ -686,6 +694,18 @@ pub struct ContactBatch {
     pub friction_loss: Lanes,
     /// Whether some lane is expected to slide ([`expect_sliding`](Self::expect_sliding)).
     sliding_expected: bool,
+    /// Particle-wall lanes only: each lane's distance from the surface to the centre
+    /// (input, [`set_wall`](Self::set_wall)) [m] ...
+    wall_distance: Lanes,
+    /// ... and, out, the rolling torque on the particle [N m] ...
+    pub rolling_torque: Lanes3,
+    /// ... the tangential stiffness
+    /// ([`ContactLoad::tangential_stiffness`](crate::contact::ContactLoad::tangential_stiffness))
+    /// [N/m] ...
+    pub tangential_stiffness: Lanes,
+    /// ... and the overlap [m]: with the radius and the history, what the core law's
+    /// energies read ([`ContactLaw::energies`](crate::contact::ContactLaw::energies)).
+    pub wall_overlap: Lanes,
 }
 
 impl ContactBatch {
@@ -717,6 +737,19 @@ impl ContactBatch {
         for (s, &v) in self.state.iter_mut().zip(state) {
             s[l] = v;
         }
+    }
+
+    /// Loads lane `l` with a particle-wall contact for [`evaluate_walls`](Self::evaluate_walls):
+    /// the particle is body i, and `p` holds `delta` = the normal times `distance`
+    /// (the surface point to the centre), `r_j` = 0, the particle's radius, mass and
+    /// 1/I as `r_eff`, `m_eff` and `inv_inertia_sum`, `dv` its velocity less the wall's
+    /// at the contact point and `w_j` the wall's spin (as
+    /// [`ContactKinematics::against_wall`](crate::contact::ContactKinematics::against_wall)
+    /// takes them).
+    #[inline(always)]
+    pub fn set_wall(&mut self, l: usize, p: &PairInput, distance: f64, state: &[f64]) {
+        self.set(l, p, state);
+        self.wall_distance[l] = distance;
     }
 
     /// [`set`](Self::set) with a history of a length known at compile time (the pair
@@ -845,6 +878,20 @@ impl ContactBatch {
         (kernel.into().fns.run)(self, dt, spring_dt);
     }
 
+    /// [`evaluate_springs`](Self::evaluate_springs) on lanes of particle-wall contacts
+    /// ([`set_wall`](Self::set_wall)): the kinematics of
+    /// [`ContactKinematics::against_wall`](crate::contact::ContactKinematics::against_wall)
+    /// with its prediction (the given distance, the particle's lever arm reaching the
+    /// surface, none for the wall), so that each lane gives the bits of the law on one
+    /// contact, and [`rolling_torque`](Self::rolling_torque),
+    /// [`tangential_stiffness`](Self::tangential_stiffness) and
+    /// [`wall_overlap`](Self::wall_overlap) set. Kernels with a
+    /// cohesion stage are not for walls (their reach needs the wall's own search).
+    #[inline]
+    pub fn evaluate_walls(&mut self, kernel: impl Into<BatchKernel>, dt: f64, spring_dt: f64) {
+        (kernel.into().fns.run_walls)(self, dt, spring_dt);
+    }
+
     /// [`LaneCohesion::prepare`] of every lane, one at a time (rarely more than a test);
     /// the cohesion history starts at slot `c0`.
     #[inline(always)]
@@ -888,26 +935,34 @@ impl ContactBatch {
     /// `with_prediction`, the same operations in the same order).
     #[inline(always)]
     fn kinematics(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
+        self.kinematics_of::<false>(l, dt, spring_dt)
+    }
+
+    /// [`kinematics`](Self::kinematics), or with `WALL` those of
+    /// `ContactKinematics::against_wall` and `with_prediction`, the same operations in
+    /// the same order: the lane's distance, r_j = 0, the lever arms r_i - overlap and 0,
+    /// the wall's spin left out of the half-step velocity (as `against_wall` has it) and
+    /// taken with its lever arm 0 into the predicted one (as `with_prediction` does).
+    #[inline(always)]
+    fn kinematics_of<const WALL: bool>(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
         let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
-        let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+        let dist = if WALL { self.wall_distance[l] } else { (dx * dx + dy * dy + dz * dz).sqrt() };
         let (r_i, r_j) = (self.r_i[l], self.r_j[l]);
         let inv_dist = 1.0 / dist;
         let (nx, ny, nz) = (dx * inv_dist, dy * inv_dist, dz * inv_dist);
-        let overlap = r_i + r_j - dist;
-        let lever_i = r_i - 0.5 * overlap;
-        let lever_j = r_j - 0.5 * overlap;
-        let rel = |dv: &Lanes3, wi: &Lanes3, wj: &Lanes3| {
-            let ax = wi[0][l] * lever_i + wj[0][l] * lever_j;
-            let ay = wi[1][l] * lever_i + wj[1][l] * lever_j;
-            let az = wi[2][l] * lever_i + wj[2][l] * lever_j;
+        let overlap = if WALL { r_i - dist } else { r_i + r_j - dist };
+        let (lever_i, lever_j) = if WALL { (r_i - overlap, 0.0) } else { (r_i - 0.5 * overlap, r_j - 0.5 * overlap) };
+        let rel = |dv: &Lanes3, wi: &Lanes3, wj: &Lanes3, with_j: bool| {
+            let arm = |c: usize| if with_j { wi[c][l] * lever_i + wj[c][l] * lever_j } else { wi[c][l] * lever_i };
+            let (ax, ay, az) = (arm(0), arm(1), arm(2));
             let vx = dv[0][l] - (ay * nz - az * ny);
             let vy = dv[1][l] - (az * nx - ax * nz);
             let vz = dv[2][l] - (ax * ny - ay * nx);
             let vn = vx * nx + vy * ny + vz * nz;
             (vn, Vec3::new(vx - nx * vn, vy - ny * vn, vz - nz * vn))
         };
-        let (v_n, v_t) = rel(&self.dv, &self.w_i, &self.w_j);
-        let (v_n_pred, v_t_pred) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred);
+        let (v_n, v_t) = rel(&self.dv, &self.w_i, &self.w_j, !WALL);
+        let (v_n_pred, v_t_pred) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred, true);
         let diff = |a: &Lanes3, b: &Lanes3| Vec3::new(a[0][l] - b[0][l], a[1][l] - b[1][l], a[2][l] - b[2][l]);
         ContactKinematics {
             normal: Vec3::new(nx, ny, nz),
@@ -938,9 +993,9 @@ impl ContactBatch {
     /// Lanes that do not slide get the same bits either way. Where a lane is expected to
     /// slide ([`expect_sliding`](Self::expect_sliding)), the full pass runs alone.
     #[inline(always)]
-    fn run<S: Stages>(&mut self, dt: f64, spring_dt: f64) {
-        if self.sliding_expected || self.lanes::<S, false>(dt, spring_dt) {
-            self.lanes::<S, true>(dt, spring_dt);
+    fn run<S: Stages, const WALL: bool>(&mut self, dt: f64, spring_dt: f64) {
+        if self.sliding_expected || self.lanes::<S, false, WALL>(dt, spring_dt) {
+            self.lanes::<S, true, WALL>(dt, spring_dt);
         }
     }
 
@@ -948,7 +1003,7 @@ impl ContactBatch {
     /// order; `COULOMB`: whether the Coulomb branch is evaluated
     /// ([`LaneMode::coulomb`]). Returns whether any lane slides.
     #[inline(always)]
-    fn lanes<S: Stages, const COULOMB: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
         type C<S> = <S as Stages>::Cohesion;
         let mode = LaneMode { coulomb: COULOMB, held_apart: C::<S>::HOLDS_APART };
         let [n0, d0, c0, t0, r0, _] = offsets::<S>();
@@ -961,7 +1016,7 @@ impl ContactBatch {
         );
         let mut any_sliding = false;
         for l in 0..LANES {
-            let k = self.kinematics(l, dt, spring_dt);
+            let k = self.kinematics_of::<WALL>(l, dt, spring_dt);
             let mut load = LaneLoad::default();
             let mut normal = self.history::<LANE_SLOTS>(n0, ns, l);
             S::Normal::from_lane_params(&self.param(NORMAL, l)).lane(&k, &mut normal, &mut load, mode);
@@ -1013,6 +1068,13 @@ impl ContactBatch {
             self.torque_j[2][l] = -m.z - cz * k.lever_j;
             self.damping_loss[l] = load.damping_loss;
             self.friction_loss[l] = load.friction_loss;
+            if WALL {
+                self.rolling_torque[0][l] = m.x;
+                self.rolling_torque[1][l] = m.y;
+                self.rolling_torque[2][l] = m.z;
+                self.tangential_stiffness[l] = load.tangential_stiffness;
+                self.wall_overlap[l] = k.overlap;
+            }
         }
         any_sliding
     }
@@ -1031,16 +1093,16 @@ fn released<S: Stages>(b: &ContactBatch, l: usize, dt: f64) -> f64 {
 }
 
 /// The kernel of stages `S` on the widest SIMD the CPU has.
-fn dispatch<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     b.prepare::<S::Cohesion>(offsets::<S>()[2]);
     #[cfg(target_arch = "x86_64")]
     match simd::level() {
         // SAFETY: the CPU supports the instruction set (checked at run time).
-        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S>(b, dt, spring_dt) },
-        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S>(b, dt, spring_dt) },
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL>(b, dt, spring_dt) },
         simd::Level::Portable => {}
     }
-    b.run::<S>(dt, spring_dt);
+    b.run::<S, WALL>(dt, spring_dt);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1094,13 +1156,13 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S, WALL>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512<S: Stages>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S, WALL>(dt, spring_dt);
     }
 
     /// [`ContactBatch::gather`] by AVX-512 gathers: the same loads and the same
