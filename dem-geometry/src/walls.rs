@@ -1,9 +1,12 @@
 //! Walls as one `dem_core::ForceProvider`: shapes, their contact laws, history, load
 //! cells, output and checkpoints.
 
+mod flat;
+
 use crate::error::GeometryError;
 use crate::mesh::{Feature, Touch, TriMesh, Units};
 use crate::motion::{Motion, Pose};
+use dem_core::contact::batch::{BatchKernel, ContactBatch};
 use dem_core::math::{arr3, vec3};
 use dem_core::output::{Cells, Field, FieldData, Frame, OutputError, write_atomic};
 use dem_core::provider::{ForceProvider, ProviderEnergy, StepContext};
@@ -542,12 +545,14 @@ impl WallRt {
         Some(Touch { feature: Feature::Face(0), point: x - n * d, normal: *n, distance: d })
     }
 
-    /// Contacts of a sphere (world frame).
-    fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
+    /// The contact of a sphere (world frame) with a plane or a cylinder, the shapes that
+    /// give at most one (`None` for a mesh too).
+    #[inline]
+    fn one_touch(&self, x: &Vec3, r: f64) -> Option<Touch> {
         match &self.wall.shape {
             Shape::Plane { .. } => {
                 let (p, n) = self.plane.expect("set by update_transform");
-                out.extend(Self::plane_touch(&p, &n, x, r));
+                Self::plane_touch(&p, &n, x, r)
             }
             Shape::Cylinder { point, axis, radius, length, inside } => {
                 let rel = self.to_shape(x) - point;
@@ -555,26 +560,33 @@ impl WallRt {
                 if let Some(l) = length
                     && (ax < 0.0 || ax > *l)
                 {
-                    return;
+                    return None;
                 }
                 let perp = rel - axis * ax;
                 let rho = perp.norm();
                 if rho < 1e-12 * radius {
-                    return;
+                    return None;
                 }
                 let radial = perp / rho;
                 let (d, n) = if *inside { (radius - rho, -radial) } else { (rho - radius, radial) };
                 if d >= r || d <= 1e-12 * r {
-                    return;
+                    return None;
                 }
                 let c = point + axis * ax + radial * *radius;
-                out.push(Touch {
-                    feature: Feature::Face(0),
-                    point: self.point_to_world(&c),
-                    normal: self.direction_to_world(&n),
-                    distance: d,
-                });
+                Some(Touch { feature: Feature::Face(0), point: self.point_to_world(&c), normal: self.direction_to_world(&n), distance: d })
             }
+            Shape::Mesh(_) => None,
+        }
+    }
+
+    /// Contacts of a sphere (world frame).
+    fn touches(&self, x: &Vec3, r: f64, out: &mut Vec<Touch>) {
+        match &self.wall.shape {
+            Shape::Plane { .. } => {
+                let (p, n) = self.plane.expect("set by update_transform");
+                out.extend(Self::plane_touch(&p, &n, x, r));
+            }
+            Shape::Cylinder { .. } => out.extend(self.one_touch(x, r)),
             Shape::Mesh(m) => {
                 let first = out.len();
                 m.touches(&self.to_shape(x), r, out);
@@ -643,6 +655,13 @@ struct State {
 /// follows particles through reorders and checkpoints. Forces are summed per particle and
 /// in fixed chunks, so 1 and 2 threads give identical results.
 ///
+/// The force pass: where every wall is a plane or a cylinder that keeps its orientation,
+/// the particles that may reach a wall before the next list build get one entry per
+/// (particle, wall) that holds the history (the flat pass), and the contacts go eight
+/// at a time through the core's batch kernel where the law batches; otherwise each
+/// particle's histories are matched and evaluated one contact at a time. Both give the
+/// same bits.
+///
 /// Neighbour search: planes and cylinders are tested analytically (O(1) per particle);
 /// a mesh keeps a uniform grid in its own frame (it moves rigidly with the wall, so it is
 /// built once) whose cells list every triangle within the largest particle radius, so one
@@ -667,6 +686,15 @@ pub struct Walls {
     /// every wall is a plane or an analytic cylinder that translates at most; `None`
     /// otherwise, and then every particle takes the test of every wall each step).
     near: Option<Near>,
+    /// The near particles' entries, one per (particle, wall), holding the histories
+    /// instead of `hist` between list builds, when every wall is a plane or a cylinder
+    /// (see [`flat`]); `None` otherwise.
+    flat: Option<flat::Flat>,
+    /// Whether `flat` is used (turned off to check one pass against the other).
+    flat_pass: bool,
+    /// The kernel and lane constants of the (wall, particle type) laws whose contacts
+    /// batch on the flat pass ([`batch_plan`]).
+    batched: Option<(BatchKernel, flat::Batched)>,
 }
 
 /// The particles that may touch a wall (see [`Walls::near`]): which, and the margins
@@ -759,6 +787,7 @@ impl Walls {
         }
         let d = sim.domain();
         let draw_size = (0..3).map(|a| d.hi[a] - d.lo[a]).fold(0.0, f64::max);
+        let batched = batch_plan(&rts);
         let shared = Shared {
             names: rts.iter().map(|w| w.wall.name.clone()).collect(),
             loads: vec![LoadCell::default(); rts.len()],
@@ -776,6 +805,9 @@ impl Walls {
             max_velocity: scene.run.max_velocity,
             shared: Arc::new(Mutex::new(shared)),
             near: None,
+            flat: None,
+            flat_pass: true,
+            batched,
         })
     }
 
@@ -786,6 +818,21 @@ impl Walls {
         let size = (0..3).map(|a| d.hi[a] - d.lo[a]).fold(0.0, f64::max);
         let every = spec.load_cells.every;
         Ok(Self::new(spec.walls(base_dir, size)?, sim, registry)?.record_every(every))
+    }
+
+    /// Evaluates every wall contact one at a time by its law, never eight at a time by the
+    /// core's kernel (to check one against the other: the results are the same bits).
+    pub fn without_batching(mut self) -> Self {
+        self.batched = None;
+        self
+    }
+
+    /// Keeps the wall histories per particle and visits every particle near a wall, never
+    /// the flat list of (particle, wall) entries (to check one pass against the other:
+    /// the forces, torques and histories are the same bits).
+    pub fn without_flat_pass(mut self) -> Self {
+        self.flat_pass = false;
+        self
     }
 
     /// Records a load-cell sample of every wall every `n` steps (0: never).
@@ -829,6 +876,40 @@ impl Walls {
 }
 
 impl Walls {
+    /// Moves the flat entries' histories back into the per-particle lists (before
+    /// anything reads, reorders or re-marks them).
+    fn end_flat(&mut self) {
+        if let Some(f) = self.flat.take() {
+            self.hist.resize(f.n.max(self.hist.len()), Vec::new());
+            f.write_hist(&mut self.hist);
+        }
+    }
+
+    /// The flat entries for the particles marked near, after new marks, when every wall
+    /// is a plane or a cylinder (at most one contact per particle) and the marks are for
+    /// these particles: the histories carried over from the entries before (`old`, of
+    /// the same particles) or moved in from the per-particle lists.
+    fn next_flat(&mut self, particles: &Particles, old: Option<flat::Flat>) {
+        let n = particles.len();
+        let marked = self.near.as_ref().is_some_and(|nr| nr.near.len() == n);
+        let allowed = marked && self.flat_pass && !self.walls.iter().any(|w| matches!(w.wall.shape, Shape::Mesh(_)));
+        self.flat = old;
+        if !allowed || self.flat.as_ref().is_some_and(|f| f.n != n) {
+            self.end_flat();
+        }
+        if !allowed {
+            return;
+        }
+        let near = &self.near.as_ref().expect("marked").near;
+        self.flat = Some(match self.flat.take() {
+            Some(f) => f.rebuild(&self.walls, particles, near),
+            None => {
+                self.hist.resize(n, Vec::new());
+                flat::Flat::build(&self.walls, particles, near, &mut self.hist)
+            }
+        });
+    }
+
     /// The particles that may touch some wall while each moves at most `particle_move`
     /// from where it is now and each wall at most `wall_margin` from its current pose
     /// (`max_move`: the list's bound, kept for marking again). `None` when a wall may
@@ -861,6 +942,18 @@ impl Walls {
 #[inline(always)]
 fn wall_bit(k: usize) -> u8 {
     if k < 7 { 1 << k } else { 0x80 }
+}
+
+/// Which (wall, particle type) laws batch on the flat pass, and with which kernel: those
+/// with the kernel of the first that batches (a core law, with or without a batched
+/// cohesion effect), on CPUs where the kernel is vectorised. The others go one at a time.
+fn batch_plan(walls: &[WallRt]) -> Option<(BatchKernel, flat::Batched)> {
+    if !ContactBatch::accelerated() {
+        return None;
+    }
+    let kernel = walls.iter().flat_map(|w| w.laws.iter().flatten()).find_map(|l| l.batch_params()).map(|(_, k)| k)?;
+    let of = |l: &ContactLaw| l.batch_params().filter(|(_, k)| *k == kernel).map(|(p, _)| p);
+    Some((kernel, walls.iter().map(|w| w.laws.iter().map(|l| l.as_ref().and_then(of)).collect()).collect()))
 }
 
 /// The wall forces on particle `i`, from the walls in `mask` ([`wall_bit`]; those it
@@ -998,6 +1091,7 @@ impl ForceProvider for Walls {
     }
 
     fn on_reorder(&mut self, order: &[u32], _particles: &Particles) {
+        self.end_flat();
         self.near = None;
         // Moved, not copied (`order` names each kept particle once).
         let mut old = std::mem::take(&mut self.hist);
@@ -1012,10 +1106,12 @@ impl ForceProvider for Walls {
     /// analytic cylinders, fixed or translating (a tube that lifts); a wall that has
     /// moved farther has the particles marked again in `add_forces`.
     fn on_list_build(&mut self, particles: &Particles, max_move: f64) {
+        let old = self.flat.take();
         for w in &mut self.walls {
             w.update_transform();
         }
         self.near = self.mark_near(particles, max_move, max_move, max_move);
+        self.next_flat(particles, old);
     }
 
     fn stable_time_step(&self, particles: &Particles) -> Option<(f64, String)> {
@@ -1051,9 +1147,14 @@ impl ForceProvider for Walls {
                 .any(|(w, d0)| !w.translates_only() || (w.pose.displacement - d0).norm() > nr.wall_margin)
         {
             let (m, wall) = (nr.max_move, nr.wall_margin);
+            let old = self.flat.take();
             self.near = self.mark_near(particles, 2.0 * m, wall, m);
+            self.next_flat(particles, old);
         }
         let n = particles.len();
+        if self.flat.as_ref().is_some_and(|f| f.n != n) {
+            self.end_flat();
+        }
         self.hist.resize(n, Vec::new());
         let nw = self.walls.len();
         let walls = &self.walls;
@@ -1067,42 +1168,69 @@ impl ForceProvider for Walls {
         let planes: Option<Vec<(Vec3, Vec3)>> = walls.iter().map(WallRt::contact_only_plane).collect();
         let (pos, radius) = (&particles.pos, &particles.radius);
         let near = self.near.as_ref().map(|v| v.near.as_slice()).filter(|v| v.len() == n);
-        let accs: Vec<Acc> = force
-            .par_chunks_mut(CHUNK)
-            .zip(torque.par_chunks_mut(CHUNK))
-            .zip(self.hist.par_chunks_mut(CHUNK))
-            .enumerate()
-            .with_max_len(1)
-            .map(|(b, ((fs, ts), hs))| {
-                let mut acc = zero.clone();
-                let mut buf = Vec::new();
-                // The chunk's positions and radii as slices of its length, and the plane test
-                // before the history test: no index checks in the test every particle takes
-                // (17 % fewer instructions in the wall pass of the five-plane bed).
-                let rows = b * CHUNK..b * CHUNK + fs.len();
-                let near = near.map(|v| &v[rows.clone()]);
-                let (pos, radius) = (&pos[rows.clone()], &radius[rows]);
-                for o in 0..fs.len() {
-                    let i = b * CHUNK + o;
-                    let mut mask = u8::MAX;
-                    if let Some(near) = near {
-                        // Far from every wall since the last list build: nothing to do.
-                        mask = near[o];
-                        if mask == 0 && hs[o].is_empty() {
-                            continue;
+        let accs: Vec<Acc> = if let Some(fl) = self.flat.as_mut() {
+            // The flat entries (every wall a plane or a cylinder): see `flat`.
+            let batched = self.batched.as_ref().map(|(k, b)| (*k, b));
+            let pred = have_pred.then_some((vp, wp));
+            force
+                .par_chunks_mut(CHUNK)
+                .zip(torque.par_chunks_mut(CHUNK))
+                .zip(fl.chunks.par_iter_mut())
+                .enumerate()
+                .with_max_len(1)
+                .map(|(b, ((fs, ts), chunk))| {
+                    let pass = flat::ChunkPass {
+                        walls,
+                        p: particles,
+                        ctx,
+                        pred,
+                        first: b * CHUNK,
+                        force: fs,
+                        torque: ts,
+                        acc: zero.clone(),
+                        batched,
+                    };
+                    pass.run(chunk)
+                })
+                .collect()
+        } else {
+            force
+                .par_chunks_mut(CHUNK)
+                .zip(torque.par_chunks_mut(CHUNK))
+                .zip(self.hist.par_chunks_mut(CHUNK))
+                .enumerate()
+                .with_max_len(1)
+                .map(|(b, ((fs, ts), hs))| {
+                    let mut acc = zero.clone();
+                    let mut buf = Vec::new();
+                    // The chunk's positions and radii as slices of its length, and the plane test
+                    // before the history test: no index checks in the test every particle takes
+                    // (17 % fewer instructions in the wall pass of the five-plane bed).
+                    let rows = b * CHUNK..b * CHUNK + fs.len();
+                    let near = near.map(|v| &v[rows.clone()]);
+                    let (pos, radius) = (&pos[rows.clone()], &radius[rows]);
+                    for o in 0..fs.len() {
+                        let i = b * CHUNK + o;
+                        let mut mask = u8::MAX;
+                        if let Some(near) = near {
+                            // Far from every wall since the last list build: nothing to do.
+                            mask = near[o];
+                            if mask == 0 && hs[o].is_empty() {
+                                continue;
+                            }
+                        } else if let Some(planes) = &planes {
+                            let (x, r) = (pos[o], radius[o]);
+                            if planes.iter().all(|(point, normal)| (x - point).dot(normal) >= r) && hs[o].is_empty() {
+                                continue;
+                            }
                         }
-                    } else if let Some(planes) = &planes {
-                        let (x, r) = (pos[o], radius[o]);
-                        if planes.iter().all(|(point, normal)| (x - point).dot(normal) >= r) && hs[o].is_empty() {
-                            continue;
-                        }
+                        let pred = if have_pred { Some((vp[i], wp[i])) } else { None };
+                        particle_walls(walls, particles, i, ctx, pred, mask, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
                     }
-                    let pred = if have_pred { Some((vp[i], wp[i])) } else { None };
-                    particle_walls(walls, particles, i, ctx, pred, mask, &mut fs[o], &mut ts[o], &mut hs[o], &mut acc, &mut buf);
-                }
-                acc
-            })
-            .collect();
+                    acc
+                })
+                .collect()
+        };
         let mut total = zero;
         for a in &accs {
             for k in 0..nw {
@@ -1215,9 +1343,14 @@ impl ForceProvider for Walls {
     }
 
     fn checkpoint(&self) -> Result<dem_core::provider::ProviderState, String> {
+        let mut hist = self.hist.clone();
+        if let Some(f) = &self.flat {
+            hist.resize(f.n, Vec::new());
+            f.write_hist(&mut hist);
+        }
         let s = State {
             poses: self.walls.iter().map(|w| w.pose).collect(),
-            hist: self.hist.clone(),
+            hist,
             energy: self.energy,
             last_step: self.last_step,
             loads: self.loads.clone(),
@@ -1276,6 +1409,7 @@ impl ForceProvider for Walls {
         }
         // Which particles are near is known again at the next list build.
         self.near = None;
+        self.flat = None;
         self.hist = s.hist;
         self.energy = s.energy;
         self.last_step = s.last_step;

@@ -1,0 +1,101 @@
+//! The walls' two force passes give the same simulation: the flat pass (one entry per
+//! particle near a plane or a cylinder, built at list builds, its contacts eight at a
+//! time through the core's kernel where the law batches) against the per-particle pass
+//! (histories kept per particle, every contact one at a time). A small bed falls onto a
+//! floor inside a tube that lifts, so contacts form, slide, end and move from the tube
+//! to the floor, and the particles are marked near again as the tube rises.
+//!
+//! Positions, velocities, spins and the tube's load are compared bit for bit; the walls'
+//! energy books to rounding (the flat pass sums the energy of contacts that ended per
+//! chunk, the per-particle pass per particle).
+
+use dem_core::contact::EffectSpec;
+use dem_core::scene::ParticleSource;
+use dem_core::{EffectRegistry, LawSpec, Simulation, Vec3};
+use dem_geometry::motion::Motion;
+use dem_geometry::walls::{Shape, Wall, Walls};
+
+/// Which wall pass a run takes.
+#[derive(Clone, Copy, Debug)]
+enum Pass {
+    FlatBatched,
+    FlatOneAtATime,
+    PerParticle,
+}
+
+/// A 6 x 6 x 8 straw bed released above a floor inside a tube of radius 8.4 mm lifting at
+/// 0.2 m/s, under gravity tilted towards the tube's side, with the core law (EPSD2 rolling) or that law with JKR cohesion between the
+/// grains and the walls, run for `steps` steps.
+fn run(pass: Pass, threads: usize, jkr: bool, steps: u64) -> (u64, [f64; 3], Vec3) {
+    let mut scene = dem_core::bench_scenes::settled_bed(6, 8, 1e-5);
+    scene.particles.retain(|s| !matches!(s, ParticleSource::Lattice { frozen: true, .. }));
+    scene.particle_types.retain(|t| t.name != "floor");
+    scene.domain.periodic = [false; 3];
+    for a in 0..2 {
+        scene.domain.lo[a] = -0.012;
+        scene.domain.hi[a] = 0.012;
+    }
+    scene.run.threads = threads;
+    // Tilted: the bed slides into the tube's side.
+    scene.gravity = [2.0, 1.0, -9.81];
+    let mut law = LawSpec::with_rolling("epsd2");
+    if jkr {
+        law.cohesion = Some(EffectSpec::new("jkr").with("surface_energy", 0.3));
+    }
+    scene.contact.default = law;
+    let mut registry = EffectRegistry::with_core();
+    dem_jkr::register(&mut registry);
+    let mut sim = Simulation::from_scene(&scene, &registry).expect("the bed scene is valid");
+    let tube = Shape::Cylinder { point: Vec3::zeros(), axis: Vec3::z(), radius: 0.0084, length: Some(0.05), inside: true };
+    let walls = vec![
+        Wall::plane("floor", "straw", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        Wall::new("tube", tube, "straw").with_motion(Motion::Linear { velocity: [0.0, 0.0, 0.2] }),
+    ];
+    let walls = Walls::new(walls, &sim, &registry).expect("walls");
+    let walls = match pass {
+        Pass::FlatBatched => walls,
+        Pass::FlatOneAtATime => walls.without_batching(),
+        Pass::PerParticle => walls.without_flat_pass(),
+    };
+    sim.add_provider(Box::new(walls)).expect("walls fit the time step");
+    sim.run_steps(steps).expect("the bed runs");
+    let p = sim.particles();
+    let mut h: u64 = 0xcbf29ce484222325;
+    for k in 0..p.len() {
+        for v in [p.pos[k], p.vel[k], p.omega[k]] {
+            for c in 0..3 {
+                h = (h ^ v[c].to_bits()).wrapping_mul(0x100000001b3);
+            }
+        }
+    }
+    let e = sim.energy();
+    let load = Vec3::new(
+        sim.observe("wall.tube.force_x").unwrap(),
+        sim.observe("wall.tube.force_y").unwrap(),
+        sim.observe("wall.tube.force_z").unwrap(),
+    );
+    (h, [e.provider_stored, e.provider_dissipated, e.work_in], load)
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+}
+
+#[test]
+fn flat_and_per_particle_wall_passes_give_the_same_bed() {
+    for jkr in [false, true] {
+        let (reference, energy, load) = run(Pass::PerParticle, 1, jkr, 3000);
+        assert!(energy[1] > 0.0 && load.norm() > 0.0, "the walls act (jkr {jkr}): dissipated {}, tube load {load:?}", energy[1]);
+        for pass in [Pass::FlatBatched, Pass::FlatOneAtATime, Pass::PerParticle] {
+            for threads in [1, 2] {
+                let (h, e, l) = run(pass, threads, jkr, 3000);
+                assert_eq!(h, reference, "{pass:?} on {threads} threads (jkr {jkr}): positions, velocities or spins differ");
+                assert_eq!(l.map(f64::to_bits), load.map(f64::to_bits), "{pass:?} on {threads} threads (jkr {jkr}): tube load");
+                assert!(
+                    e.iter().zip(&energy).all(|(a, b)| close(*a, *b)),
+                    "{pass:?} on {threads} threads (jkr {jkr}): energies {e:?} against {energy:?}"
+                );
+            }
+        }
+    }
+}
