@@ -25,8 +25,8 @@ enum Pass {
 
 /// A 6 x 6 x 8 straw bed released above a floor inside a tube of radius 8.4 mm lifting at
 /// 0.2 m/s, under gravity tilted towards the tube's side, with the core law (EPSD2 rolling) or that law with JKR cohesion between the
-/// grains and the walls, run for `steps` steps.
-fn run(pass: Pass, threads: usize, jkr: bool, steps: u64) -> (u64, [f64; 3], Vec3) {
+/// grains and the walls.
+fn bed(pass: Pass, threads: usize, jkr: bool) -> Simulation {
     let mut scene = dem_core::bench_scenes::settled_bed(6, 8, 1e-5);
     scene.particles.retain(|s| !matches!(s, ParticleSource::Lattice { frozen: true, .. }));
     scene.particle_types.retain(|t| t.name != "floor");
@@ -58,7 +58,18 @@ fn run(pass: Pass, threads: usize, jkr: bool, steps: u64) -> (u64, [f64; 3], Vec
         Pass::PerParticle => walls.without_flat_pass(),
     };
     sim.add_provider(Box::new(walls)).expect("walls fit the time step");
+    sim
+}
+
+/// The bed's state after `steps` steps: a hash of every position, velocity and spin, the
+/// walls' stored and dissipated energy and work, and the tube's load.
+fn run(pass: Pass, threads: usize, jkr: bool, steps: u64) -> (u64, [f64; 3], Vec3) {
+    let mut sim = bed(pass, threads, jkr);
     sim.run_steps(steps).expect("the bed runs");
+    state(&sim)
+}
+
+fn state(sim: &Simulation) -> (u64, [f64; 3], Vec3) {
     let p = sim.particles();
     let mut h: u64 = 0xcbf29ce484222325;
     for k in 0..p.len() {
@@ -98,4 +109,23 @@ fn flat_and_per_particle_wall_passes_give_the_same_bed() {
             }
         }
     }
+}
+
+#[test]
+fn the_flat_pass_resumes_from_a_checkpoint_bit_identically() {
+    // A checkpoint taken while the histories live in the flat entries; the restored run
+    // takes the per-particle pass until its next list build.
+    let path = std::env::temp_dir().join(format!("dem-wall-passes-{}.json", std::process::id()));
+    let mut a = bed(Pass::FlatBatched, 1, true);
+    a.run_steps(1500).unwrap();
+    a.save_checkpoint(&path).unwrap();
+    a.run_steps(1500).unwrap();
+    let mut b = bed(Pass::FlatBatched, 2, true);
+    b.restore_checkpoint(&path).unwrap();
+    b.run_steps(1500).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let ((ha, ea, la), (hb, eb, lb)) = (state(&a), state(&b));
+    assert_eq!(ha, hb, "positions, velocities or spins differ after the resume");
+    assert_eq!(la.map(f64::to_bits), lb.map(f64::to_bits), "tube load");
+    assert!(ea.iter().zip(&eb).all(|(x, y)| close(*x, *y)), "energies {ea:?} against {eb:?}");
 }

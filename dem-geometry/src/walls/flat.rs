@@ -102,13 +102,13 @@ impl Flat {
             let old = std::mem::take(&mut chunk.entries);
             let mut live = old.iter().filter(|e| e.live).peekable();
             let mut entries = Vec::with_capacity(old.len());
-            for i in b * CHUNK..((b + 1) * CHUNK).min(self.n) {
-                let o = i - b * CHUNK;
+            let first = b * CHUNK;
+            for (o, &mark) in near[first..(first + CHUNK).min(self.n)].iter().enumerate() {
                 carried.clear();
                 while let Some(e) = live.next_if(|e| e.o as usize == o) {
                     carried.push(*e);
                 }
-                entries_of(walls, p.kind[i] as usize, o, near[i], &carried, &mut entries);
+                entries_of(walls, p.kind[first + o] as usize, o, mark, &carried, &mut entries);
             }
             chunk.entries = entries;
         }
