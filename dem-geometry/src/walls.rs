@@ -956,6 +956,37 @@ fn batch_plan(walls: &[WallRt]) -> Option<(BatchKernel, flat::Batched)> {
     Some((kernel, walls.iter().map(|w| w.laws.iter().map(|l| l.as_ref().and_then(of)).collect()).collect()))
 }
 
+/// The kinematics of particle `i`'s contact `t` with wall `w`, whose surface moves with
+/// `vc` there: the half-step velocities, those predicted at the force time (`pred`: the
+/// particle's velocity and spin), and the springs advancing over the step's `spring_dt`.
+#[inline]
+fn contact_kinematics(
+    p: &Particles,
+    i: usize,
+    t: &Touch,
+    vc: &Vec3,
+    w: &WallRt,
+    pred: (Vec3, Vec3),
+    ctx: &StepContext,
+) -> ContactKinematics {
+    let (v_pred, w_pred) = pred;
+    let mut kin = ContactKinematics::against_wall(
+        t.normal * t.distance,
+        t.distance,
+        p.radius[i],
+        p.mass[i],
+        1.0 / p.inv_inertia[i],
+        &p.vel[i],
+        &p.omega[i],
+        vc,
+        &w.pose.omega,
+        ctx.dt,
+    )
+    .with_prediction([&v_pred, vc, &w_pred, &w.pose.omega]);
+    kin.spring_dt = ctx.spring_dt;
+    kin
+}
+
 /// The wall forces on particle `i`, from the walls in `mask` ([`wall_bit`]; those it
 /// has a history with are added) in wall order.
 #[allow(clippy::too_many_arguments)]
@@ -977,7 +1008,6 @@ fn particle_walls(
         hist.clear();
         return;
     }
-    let dt = ctx.dt;
     let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
     // Velocities predicted at the force time (v + F_last dt / 2m), as the core's pairs use
     // for velocity-dependent forces.
@@ -1035,22 +1065,9 @@ fn particle_walls(
             let h = &mut hist[k];
             h.normal = t.normal;
             let vc = w.pose.velocity + w.pose.omega.cross(&(t.point - centre));
-            let mut kin = ContactKinematics::against_wall(
-                t.normal * t.distance,
-                t.distance,
-                r,
-                p.mass[i],
-                1.0 / p.inv_inertia[i],
-                &p.vel[i],
-                &p.omega[i],
-                &vc,
-                &w.pose.omega,
-                dt,
-            )
-            .with_prediction([&v_pred, &vc, &w_pred, &w.pose.omega]);
+            let kin = contact_kinematics(p, i, t, &vc, w, (v_pred, w_pred), ctx);
             // A fixed-state evaluation (set-up) holds the springs, and keeps the history
             // as it was where the cap clips a spring for the force (as the pairs do).
-            kin.spring_dt = ctx.spring_dt;
             let kept = (ctx.spring_dt == 0.0).then_some(h.state);
             let st = &mut h.state[..law.state_len()];
             let load = law.evaluate(&kin, st);

@@ -2,7 +2,8 @@
 //! build like the pair list: for walls that give at most one contact per particle
 //! (planes and analytic cylinders) and keep their orientation, every particle that may
 //! reach a wall before the next build has one entry per such wall, in particle and then
-//! wall order, and the entry holds the contact's history. A step then visits the
+//! wall order, and the entry holds the contact's history (carried from entry to entry
+//! at the next build, [`Flat::rebuild`]). A step then visits the
 //! entries in order: no per-particle history lists to walk and match, no allocation, and
 //! the contacts of a chunk go eight at a time through the core's kernel on wall lanes
 //! ([`ContactBatch::evaluate_walls`]), which gives the bits of the law on one contact.
@@ -12,7 +13,7 @@
 //! or not. Only the energy lost by contacts that ended is summed in another order (per
 //! chunk instead of per particle): equal to rounding.
 
-use super::{Acc, CHUNK, Hist, MAX_STATE, WallRt, wall_bit};
+use super::{Acc, CHUNK, Hist, MAX_STATE, WallRt, contact_kinematics, wall_bit};
 use dem_core::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, PairInput};
 use dem_core::provider::StepContext;
 use dem_core::{ContactKinematics, ContactLaw, ContactLoad, Particles, Vec3};
@@ -187,7 +188,7 @@ impl ChunkPass<'_> {
     pub fn run(mut self, chunk: &mut Chunk) -> Acc {
         let Chunk { entries, lanes } = chunk;
         let entries = &mut entries[..];
-        let (p, walls, dt) = (self.p, self.walls, self.ctx.dt);
+        let (p, walls) = (self.p, self.walls);
         let mut ended = 0.0;
         for ei in 0..entries.len() {
             let e = &mut entries[ei];
@@ -264,22 +265,9 @@ impl ChunkPass<'_> {
                 self.flush(lanes, entries);
             }
             let e = &mut entries[ei];
-            let mut kin = ContactKinematics::against_wall(
-                t.normal * t.distance,
-                t.distance,
-                r,
-                p.mass[i],
-                1.0 / p.inv_inertia[i],
-                &p.vel[i],
-                &p.omega[i],
-                &vc,
-                &w.pose.omega,
-                dt,
-            )
-            .with_prediction([&v_pred, &vc, &w_pred, &w.pose.omega]);
+            let kin = contact_kinematics(p, i, &t, &vc, w, (v_pred, w_pred), self.ctx);
             // A fixed-state evaluation (set-up) holds the springs, and keeps the history
             // as it was where the cap clips a spring for the force (as the pairs do).
-            kin.spring_dt = self.ctx.spring_dt;
             let kept = (self.ctx.spring_dt == 0.0).then_some(e.state);
             let load = law.evaluate(&kin, &mut e.state[..law.state_len()]);
             let booked = load.active.then(|| {
