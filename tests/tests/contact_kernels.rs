@@ -457,16 +457,21 @@ fn check_batch_against_pipeline(
     Ok(())
 }
 
-/// Variant 0..6: rolling none, constant torque, EPSD2, each without and with
+/// Core law variant 0..6: rolling none, constant torque, EPSD2, each without and with
 /// `limit_force`.
-fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &[(PairInput, [f64; 6])]) -> Result<(), TestCaseError> {
+fn core_variant(variant: usize) -> LawSpec {
     let mut spec = match variant / 2 {
         0 => LawSpec::default(),
         1 => LawSpec::with_rolling("constant_torque"),
         _ => LawSpec::with_rolling("epsd2"),
     };
     spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
-    let law = law(&spec, &glass_pair(restitution, mu, mu_r));
+    spec
+}
+
+/// The batch kernel against the pipeline for core law variant `variant` ([`core_variant`]).
+fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &[(PairInput, [f64; 6])]) -> Result<(), TestCaseError> {
+    let law = law(&core_variant(variant), &glass_pair(restitution, mu, mu_r));
     for expect_sliding in [false, true] {
         check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7, expect_sliding)?;
         check_batch_against_pipeline(&law, inputs, 1e-7, 0.0, expect_sliding)?;
@@ -661,15 +666,9 @@ proptest! {
         mu_r in 0.0f64..0.3,
         lanes in proptest::collection::vec(wall_lane(), LANES),
     ) {
-        let mut spec = match variant / 2 {
-            0 => LawSpec::default(),
-            1 => LawSpec::with_rolling("constant_torque"),
-            _ => LawSpec::with_rolling("epsd2"),
-        };
-        spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
         let mut pair = glass_pair(restitution, mu, mu_r);
         pair.wall = true;
-        let law = law(&spec, &pair);
+        let law = law(&core_variant(variant), &pair);
         check_wall_lanes(&law, &lanes, 1e-7, 1e-7)?;
         check_wall_lanes(&law, &lanes, 1e-7, 0.0)?;
     }
@@ -828,12 +827,7 @@ fn check_batch_states(law: &ContactLaw, inputs: &[(PairInput, [f64; STATE_SLOTS]
 /// A core law variant (rolling none, constant torque, EPSD2; `limit_force` or not) with
 /// `jkr` of surface energy `gamma` or `sjkr` of energy density `k`.
 fn cohesion_law(variant: usize, jkr: bool, gamma: f64, k: f64, pair: &PairProperties) -> ContactLaw {
-    let mut spec = match variant / 2 {
-        0 => LawSpec::default(),
-        1 => LawSpec::with_rolling("constant_torque"),
-        _ => LawSpec::with_rolling("epsd2"),
-    };
-    spec.damping = Some(EffectSpec::new("restitution").with("limit_force", variant % 2 == 1));
+    let mut spec = core_variant(variant);
     spec.cohesion = Some(if jkr {
         EffectSpec::new("jkr").with("surface_energy", gamma)
     } else {
