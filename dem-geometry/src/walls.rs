@@ -1179,12 +1179,6 @@ impl ForceProvider for Walls {
         let (vp, wp) = (ctx.vel_pred, ctx.omega_pred);
         let have_pred = vp.len() == n && wp.len() == n;
         let zero = Acc { force: vec![Vec3::zeros(); nw], torque: vec![Vec3::zeros(); nw], contacts: vec![0; nw], ..Default::default() };
-        // When every wall is a plane with a contact-only law, a particle without wall
-        // history that is farther than its radius from every plane has nothing to do:
-        // that test, in one tight loop, skips most particles.
-        let planes: Option<Vec<(Vec3, Vec3)>> = walls.iter().map(WallRt::contact_only_plane).collect();
-        let (pos, radius) = (&particles.pos, &particles.radius);
-        let near = self.near.as_ref().map(|v| v.near.as_slice()).filter(|v| v.len() == n);
         let accs: Vec<Acc> = if let Some(fl) = self.flat.as_mut() {
             // The flat entries (every wall a plane or a cylinder): see `flat`.
             let batched = self.batched.as_ref().map(|(k, b)| (*k, b));
@@ -1211,6 +1205,12 @@ impl ForceProvider for Walls {
                 })
                 .collect()
         } else {
+            // When every wall is a plane with a contact-only law, a particle without wall
+            // history that is farther than its radius from every plane has nothing to do:
+            // that test, in one tight loop, skips most particles.
+            let planes: Option<Vec<(Vec3, Vec3)>> = walls.iter().map(WallRt::contact_only_plane).collect();
+            let (pos, radius) = (&particles.pos, &particles.radius);
+            let near = self.near.as_ref().map(|v| v.near.as_slice()).filter(|v| v.len() == n);
             force
                 .par_chunks_mut(CHUNK)
                 .zip(torque.par_chunks_mut(CHUNK))
