@@ -304,6 +304,12 @@ impl NeighbourSearch {
         // The box's cells (on periodic axes, the domain's).
         let dims = grid.box_dims;
         let periodic = domain.any_periodic();
+        let [slow, mid, fast] = grid.axes;
+        // The cell `d` steps from `c` along axis `a`, if the box has one there.
+        let step = |a: usize, c: usize, d: i64| -> Option<usize> {
+            let (v, m) = (c as i64 + d, dims[a] as i64);
+            if grid.periodic[a] { Some(v.rem_euclid(m) as usize) } else { (0..m).contains(&v).then_some(v as usize) }
+        };
         let block_rows = |b: usize| -> BlockRows {
             let mut lens = Vec::with_capacity(BLOCK);
             let mut nb: Vec<(u32, u8)> = Vec::with_capacity(BLOCK * 8);
@@ -311,55 +317,49 @@ impl NeighbourSearch {
             for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let before = nb.len();
                 let ci = grid.cell_of(&pos[i]);
+                // The 27 cells around, in ascending order: the slowest axis outermost,
+                // and sorted where a periodic axis wrapped. They are distinct (a
+                // periodic axis has at least 3 cells, `plan`), and each holds a run of
+                // particles after the runs of the cells before it, so the row comes out
+                // sorted by j.
                 let mut ncells = 0;
-                for dz in -1i64..=1 {
-                    for dy in -1i64..=1 {
-                        for dx in -1i64..=1 {
-                            let mut c = [0usize; 3];
-                            let mut ok = true;
-                            for (a, d) in [dx, dy, dz].into_iter().enumerate() {
-                                let v = ci[a] as i64 + d;
-                                let m = dims[a] as i64;
-                                if grid.periodic[a] {
-                                    c[a] = v.rem_euclid(m) as usize;
-                                } else if v < 0 || v >= m {
-                                    ok = false;
-                                } else {
-                                    c[a] = v as usize;
-                                }
-                            }
-                            if ok {
-                                cells[ncells] = grid.flat(c);
-                                ncells += 1;
-                            }
+                for ds in -1..=1 {
+                    let Some(s) = step(slow, ci[slow], ds) else { continue };
+                    for dm in -1..=1 {
+                        let Some(m) = step(mid, ci[mid], dm) else { continue };
+                        for df in -1..=1 {
+                            let Some(f) = step(fast, ci[fast], df) else { continue };
+                            cells[ncells] = (s * dims[mid] + m) * dims[fast] + f;
+                            ncells += 1;
                         }
                     }
                 }
                 let cells = &mut cells[..ncells];
-                cells.sort_unstable();
-                let mut last = usize::MAX;
+                if periodic {
+                    cells.sort_unstable();
+                }
+                let (xi, frozen_i) = (pos[i], frozen[i]);
                 for &c in cells.iter() {
-                    if c == last {
-                        continue;
-                    }
-                    last = c;
-                    for j in grid.start[c]..grid.start[c + 1] {
-                        let j = j as usize;
-                        if j <= i || (frozen[i] && frozen[j]) {
+                    // Only j > i: a half list.
+                    let run = grid.start[c] as usize..grid.start[c + 1] as usize;
+                    for j in run.start.max(i + 1)..run.end {
+                        if frozen_i && frozen[j] {
                             continue;
                         }
-                        let raw = pos[i] - pos[j];
+                        let raw = xi - pos[j];
                         let mut d = raw;
                         if periodic {
                             domain.minimum_image(&mut d);
                         }
                         let cut = radius[i] + radius[j] + extra;
                         if d.norm_squared() < cut * cut {
-                            nb.push((j as u32, domain.image_code(&raw, &d)));
+                            // Images are kept only where an axis is periodic.
+                            let image = if periodic { domain.image_code(&raw, &d) } else { 0 };
+                            nb.push((j as u32, image));
                         }
                     }
                 }
-                nb[before..].sort_unstable();
+                debug_assert!(nb[before..].is_sorted(), "a row in ascending j");
                 lens.push((nb.len() - before) as u32);
             }
             (lens, nb)
