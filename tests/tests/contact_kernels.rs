@@ -386,7 +386,8 @@ proptest! {
             let hb = slow.history_energy(&kin, &sb, &lb);
             prop_assert_eq!(stored.to_bits(), ea.to_bits(), "step {}: energies() stored {} != {}", k, stored, ea);
             prop_assert_eq!(held.to_bits(), hb.to_bits(), "step {}: energies() held {} != {}", k, held, hb);
-            prop_assert_eq!(slow.energies(&kin, &sb, &lb), (eb, hb));
+            let (es, hs) = slow.energies(&kin, &sb, &lb);
+            prop_assert_eq!((es.to_bits(), hs.to_bits()), (eb.to_bits(), hb.to_bits()), "step {}: dynamic energies()", k);
         }
     }
 }
@@ -649,6 +650,9 @@ fn check_wall_lanes(law: &ContactLaw, lanes: &[WallLane], dt: f64, spring_dt: f6
         let partial = ContactLoad { active: true, tangential_stiffness: batch.tangential_stiffness[l], ..ContactLoad::default() };
         let (e, eb) = (law.energies(&kin, &st, &load), law.energies(&bare, &st, &partial));
         prop_assert_eq!((e.0.to_bits(), e.1.to_bits()), (eb.0.to_bits(), eb.1.to_bits()), "lane {}: energies {:?} != {:?}", l, e, eb);
+        // Both at once, as the two sums one at a time (cohesive laws have no static path).
+        let one_by_one = (law.stored_energy(&kin, &st, &load), law.history_energy(&kin, &st, &load));
+        prop_assert_eq!((e.0.to_bits(), e.1.to_bits()), (one_by_one.0.to_bits(), one_by_one.1.to_bits()), "lane {}: energies()", l);
     }
     Ok(())
 }

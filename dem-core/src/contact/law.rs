@@ -385,8 +385,21 @@ impl ContactLaw {
     /// assert!(stored > held && held > 0.0);
     /// ```
     pub fn energies(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> (f64, f64) {
-        let Some(f) = self.fast.as_ref().filter(|_| load.active) else {
-            return (self.stored_energy(k, state, load), self.history_energy(k, state, load));
+        if !load.active {
+            return (0.0, 0.0);
+        }
+        let Some(f) = self.fast.as_ref() else {
+            // Each effect's term once (a law has one effect per stage at most), summed
+            // in effect order twice: all of them, and those of the effects with a
+            // history, as `stored_energy` and `history_energy` sum them.
+            let mut terms = [0.0; super::effect::Stage::ALL.len()];
+            let terms = &mut terms[..self.slots.len()];
+            for (t, s) in terms.iter_mut().zip(&self.slots) {
+                *t = s.effect.stored_energy(k, &state[s.offset..s.offset + s.len], load);
+            }
+            let all = terms.iter().sum::<f64>();
+            let held = terms.iter().zip(&self.slots).filter(|(_, s)| s.len > 0).map(|(t, _)| *t).sum::<f64>();
+            return (all, held);
         };
         let tangential = f.tangential.stored_energy(k, &state[..3], load);
         let rolling = match &f.rolling {
