@@ -880,8 +880,19 @@ impl Walls {
     /// anything reads, reorders or re-marks them).
     fn end_flat(&mut self) {
         if let Some(f) = self.flat.take() {
+            self.energy.stored = self.stored_energy(Some(&f));
             self.hist.resize(f.n.max(self.hist.len()), Vec::new());
-            f.write_hist(&mut self.hist);
+            f.write_hist(&self.walls, &mut self.hist);
+        }
+    }
+
+    /// The elastic energy the wall contacts store after the last evaluation [J]: the
+    /// flat entries' where they were evaluated since they were made (`flat`'s energies
+    /// are computed when asked), otherwise the sum the last evaluation booked.
+    fn stored_energy(&self, flat: Option<&flat::Flat>) -> f64 {
+        match flat {
+            Some(f) if f.stale => f.stored(&self.walls),
+            _ => self.energy.stored,
         }
     }
 
@@ -1262,7 +1273,11 @@ impl ForceProvider for Walls {
         for k in 0..nw {
             self.loads[k] = LoadCell { force: total.force[k], torque: total.torque[k], contacts: total.contacts[k] };
         }
+        // On the flat pass the stored energy is the entries', computed when asked.
         self.energy.stored = total.stored;
+        if let Some(f) = self.flat.as_mut() {
+            (f.stale, f.dt) = (true, dt);
+        }
         // Losses and work are booked once per step, by the evaluation that advances it
         // (not by one at a fixed state: set-up, a provider added, a particle moved).
         if ctx.spring_dt > 0.0 && ctx.step > self.last_step {
@@ -1295,7 +1310,7 @@ impl ForceProvider for Walls {
     }
 
     fn energy(&self) -> ProviderEnergy {
-        self.energy
+        ProviderEnergy { stored: self.stored_energy(self.flat.as_ref()), ..self.energy }
     }
 
     fn on_stage(&mut self, stage: &str, time: f64) {
@@ -1363,12 +1378,12 @@ impl ForceProvider for Walls {
         let mut hist = self.hist.clone();
         if let Some(f) = &self.flat {
             hist.resize(f.n, Vec::new());
-            f.write_hist(&mut hist);
+            f.write_hist(&self.walls, &mut hist);
         }
         let s = State {
             poses: self.walls.iter().map(|w| w.pose).collect(),
             hist,
-            energy: self.energy,
+            energy: self.energy(),
             last_step: self.last_step,
             loads: self.loads.clone(),
             samples: self.handle().samples(),

@@ -5,9 +5,9 @@
 //! floor inside a tube that lifts, so contacts form, slide, end and move from the tube
 //! to the floor, and the particles are marked near again as the tube rises.
 //!
-//! Positions, velocities, spins and the tube's load are compared bit for bit; the walls'
-//! energy books to rounding (the flat pass sums the energy of contacts that ended per
-//! chunk, the per-particle pass per particle).
+//! Positions, velocities, spins, the tube's load and the walls' stored energy are
+//! compared bit for bit; the energy lost books to rounding (the flat pass sums the energy
+//! of contacts that ended per chunk, the per-particle pass per particle).
 
 use dem_core::contact::EffectSpec;
 use dem_core::scene::ParticleSource;
@@ -128,4 +128,24 @@ fn the_flat_pass_resumes_from_a_checkpoint_bit_identically() {
     assert_eq!(ha, hb, "positions, velocities or spins differ after the resume");
     assert_eq!(la.map(f64::to_bits), lb.map(f64::to_bits), "tube load");
     assert!(ea.iter().zip(&eb).all(|(x, y)| close(*x, *y)), "energies {ea:?} against {eb:?}");
+}
+
+#[test]
+fn the_stored_energy_read_between_steps_is_the_per_particle_pass_one() {
+    // The flat pass computes its contacts' energies when asked; read after every 137
+    // steps (between list builds, after reorders), they are the bits the per-particle
+    // pass books every step: the same terms summed in the same order.
+    for jkr in [false, true] {
+        let (mut flat, mut each) = (bed(Pass::FlatBatched, 1, jkr), bed(Pass::PerParticle, 1, jkr));
+        let mut touched = 0;
+        for segment in 0..22 {
+            flat.run_steps(137).unwrap();
+            each.run_steps(137).unwrap();
+            let (a, b) = (flat.energy(), each.energy());
+            assert_eq!(a.provider_stored.to_bits(), b.provider_stored.to_bits(), "segment {segment} (jkr {jkr}): {a:?} against {b:?}");
+            assert!(close(a.provider_dissipated, b.provider_dissipated), "segment {segment} (jkr {jkr}): dissipated");
+            touched += usize::from(a.provider_stored > 0.0);
+        }
+        assert!(touched > 15, "the walls hold energy at most reads (jkr {jkr}): {touched} of 22");
+    }
 }

@@ -12,6 +12,12 @@
 //! forces, torques, histories and load cells are the same bits on either pass, batched
 //! or not. Only the energy lost by contacts that ended is summed in another order (per
 //! chunk instead of per particle): equal to rounding.
+//!
+//! A batched contact's energies (the elastic energy it stores, and the part its springs
+//! hold, lost when it ends) are not computed each step: the entry keeps what they are
+//! made from ([`Energies::Lane`]), and they are computed when asked, at the contact's end
+//! and when the energy budget or a checkpoint reads them ([`Flat::stored`]). Booked
+//! every step they were a fifth of the pile's wall pass.
 
 use super::{Acc, CHUNK, Hist, MAX_STATE, WallRt, contact_kinematics, wall_bit};
 use dem_core::contact::batch::{BatchKernel, BatchParams, ContactBatch, LANES, PairInput};
@@ -25,20 +31,51 @@ pub(super) struct Entry {
     /// The particle's offset in its chunk.
     o: u32,
     wall: u32,
-    /// Whether the pair touched at the last step (then `state` and `held` hold its
-    /// history; otherwise both are zero).
+    /// The particle's type (with `wall`, the contact's law).
+    kind: u16,
+    /// Whether the pair touched at the last step (then `state` and `energies` hold its
+    /// history; otherwise `state` is zero).
     live: bool,
     /// Whether its contact slid at the last step (the kernel's hint).
     slid: bool,
     /// The contact normal at the last step (kept for the per-particle histories).
     normal: Vec3,
-    held: f64,
+    /// How far beyond touching its law acts for this particle [m] (`ContactLaw::reach`,
+    /// found at the list build: for JKR two cube roots, which every step would pay).
+    reach: f64,
+    energies: Energies,
     state: [f64; MAX_STATE],
 }
 
+/// A live contact's energies at its last evaluation, or what they are made from.
+#[derive(Clone, Copy, Debug)]
+enum Energies {
+    /// Evaluated with the contact (a law one contact at a time):
+    /// [`ContactLaw::energies`], stored and held by the history [J].
+    Evaluated(f64, f64),
+    /// What the energies of a law that batches read (`ContactLaw::energies`: the
+    /// overlap and effective radius, the tangential stiffness and the history; a
+    /// batched cohesion effect stores none, see `LaneCohesion`), from its lane.
+    Lane { overlap: f64, r_eff: f64, stiffness: f64 },
+    /// Carried in from the per-particle lists, which keep only what the history holds
+    /// [J]. The stored energy of such an entry is never read: [`Flat::stale`] is false
+    /// until the next evaluation, which replaces it.
+    Held(f64),
+}
+
 impl Entry {
-    fn new(o: usize, wall: usize) -> Self {
-        Entry { o: o as u32, wall: wall as u32, live: false, slid: false, normal: Vec3::zeros(), held: 0.0, state: [0.0; MAX_STATE] }
+    fn new(o: usize, wall: usize, kind: u16) -> Self {
+        Entry {
+            o: o as u32,
+            wall: wall as u32,
+            kind,
+            live: false,
+            slid: false,
+            normal: Vec3::zeros(),
+            reach: 0.0,
+            energies: Energies::Held(0.0),
+            state: [0.0; MAX_STATE],
+        }
     }
 
     /// No contact: the history dropped.
@@ -46,8 +83,32 @@ impl Entry {
     fn clear(&mut self) {
         self.live = false;
         self.slid = false;
-        self.held = 0.0;
+        self.energies = Energies::Held(0.0);
         self.state = [0.0; MAX_STATE];
+    }
+
+    /// The contact's stored energy and the part its history holds, as its last
+    /// evaluation left them [J] (zero where it is not live).
+    fn energies(&self, walls: &[WallRt], dt: f64) -> (f64, f64) {
+        match self.energies {
+            _ if !self.live => (0.0, 0.0),
+            Energies::Evaluated(stored, held) => (stored, held),
+            Energies::Held(held) => (0.0, held),
+            Energies::Lane { overlap, r_eff, stiffness } => {
+                let law = walls[self.wall as usize].laws[self.kind as usize].as_ref().expect("a live contact has a law");
+                let load = ContactLoad { active: true, tangential_stiffness: stiffness, ..ContactLoad::default() };
+                law.energies(&energy_kinematics(overlap, r_eff, dt), &self.state[..law.state_len()], &load)
+            }
+        }
+    }
+
+    /// What the history holds [J]: lost when the contact ends.
+    fn held(&self, walls: &[WallRt], dt: f64) -> f64 {
+        match self.energies {
+            _ if !self.live => 0.0,
+            Energies::Evaluated(_, held) | Energies::Held(held) => held,
+            Energies::Lane { .. } => self.energies(walls, dt).1,
+        }
     }
 }
 
@@ -63,6 +124,12 @@ pub(super) struct Chunk {
 pub(super) struct Flat {
     pub n: usize,
     pub chunks: Vec<Chunk>,
+    /// Whether the entries were evaluated since they were made from the per-particle
+    /// lists: then the walls' stored energy is theirs ([`stored`](Self::stored)), not
+    /// the sum the walls kept.
+    pub stale: bool,
+    /// The time step of the last evaluation [s] (what the energies' kinematics carry).
+    pub dt: f64,
 }
 
 impl Flat {
@@ -81,16 +148,16 @@ impl Flat {
                     carried.extend(std::mem::take(&mut hist[i]).iter().map(|h| Entry {
                         live: true,
                         normal: h.normal,
-                        held: h.held,
+                        energies: Energies::Held(h.held),
                         state: h.state,
-                        ..Entry::new(o, h.wall as usize)
+                        ..Entry::new(o, h.wall as usize, p.kind[i])
                     }));
-                    entries_of(walls, p.kind[i] as usize, o, near[i], &carried, &mut entries);
+                    entries_of(walls, (p.kind[i], p.radius[i]), o, near[i], &carried, &mut entries);
                 }
                 Chunk { entries, lanes: None }
             })
             .collect();
-        Flat { n, chunks }
+        Flat { n, chunks, stale: false, dt: 0.0 }
     }
 
     /// The entries for new marks `near` of the same particles (no reorder since these
@@ -109,7 +176,7 @@ impl Flat {
                 while let Some(e) = live.next_if(|e| e.o as usize == o) {
                     carried.push(*e);
                 }
-                entries_of(walls, p.kind[first + o] as usize, o, mark, &carried, &mut entries);
+                entries_of(walls, (p.kind[first + o], p.radius[first + o]), o, mark, &carried, &mut entries);
             }
             chunk.entries = entries;
         }
@@ -118,29 +185,47 @@ impl Flat {
 
     /// Writes the live histories back into the per-particle lists `hist` (empty for
     /// every particle that has entries), in wall order.
-    pub fn write_hist(&self, hist: &mut [Vec<Hist>]) {
+    pub fn write_hist(&self, walls: &[WallRt], hist: &mut [Vec<Hist>]) {
         for (b, chunk) in self.chunks.iter().enumerate() {
             for e in chunk.entries.iter().filter(|e| e.live) {
-                hist[b * CHUNK + e.o as usize].push(Hist { wall: e.wall, used: false, normal: e.normal, state: e.state, held: e.held });
+                let held = e.held(walls, self.dt);
+                hist[b * CHUNK + e.o as usize].push(Hist { wall: e.wall, used: false, normal: e.normal, state: e.state, held });
             }
         }
     }
+
+    /// The elastic energy the live contacts store, as their last evaluation left them
+    /// [J]: summed in the order the pass booked them (per chunk, then over the chunks),
+    /// so the same bits as booked each step. Meaningful while [`stale`](Self::stale).
+    pub fn stored(&self, walls: &[WallRt]) -> f64 {
+        let mut total = 0.0;
+        for chunk in &self.chunks {
+            let mut sum = 0.0;
+            for e in chunk.entries.iter().filter(|e| e.live) {
+                sum += e.energies(walls, self.dt).0;
+            }
+            total += sum;
+        }
+        total
+    }
 }
 
-/// Appends the entries of the chunk's particle `o` (of type `kind`): one for each wall
-/// marked in `near` where its type has a law, and one for each contact in `carried`
-/// (the particle's live histories, which they keep), in wall order.
-fn entries_of(walls: &[WallRt], kind: usize, o: usize, near: u8, carried: &[Entry], out: &mut Vec<Entry>) {
+/// Appends the entries of the chunk's particle `o` (of type `kind` and radius `r`): one
+/// for each wall marked in `near` where its type has a law, and one for each contact in
+/// `carried` (the particle's live histories, which they keep), in wall order.
+fn entries_of(walls: &[WallRt], (kind, r): (u16, f64), o: usize, near: u8, carried: &[Entry], out: &mut Vec<Entry>) {
     let mask = carried.iter().fold(near, |m, e| m | wall_bit(e.wall as usize));
     if mask == 0 {
         return;
     }
     for (k, w) in walls.iter().enumerate() {
         let has = carried.iter().find(|e| e.wall as usize == k);
-        if mask & wall_bit(k) == 0 || (w.laws.get(kind).is_none_or(Option::is_none) && has.is_none()) {
+        let law = w.laws.get(kind as usize).and_then(Option::as_ref);
+        if mask & wall_bit(k) == 0 || (law.is_none() && has.is_none()) {
             continue;
         }
-        out.push(has.copied().unwrap_or_else(|| Entry::new(o, k)));
+        let reach = law.filter(|l| l.has_reach()).map_or(0.0, |l| l.reach(r));
+        out.push(Entry { reach, ..has.copied().unwrap_or_else(|| Entry::new(o, k, kind)) });
     }
 }
 
@@ -201,15 +286,14 @@ impl ChunkPass<'_> {
             let (x, r, kind) = (p.pos[i], p.radius[i], p.kind[i] as usize);
             let w = &walls[wi];
             let Some(law) = w.laws.get(kind).and_then(Option::as_ref) else {
-                ended += e.held;
+                ended += e.held(walls, self.ctx.dt);
                 e.clear();
                 continue;
             };
             // Effects acting beyond touching (cohesion) widen the search by their reach.
-            let reach = if law.has_reach() { law.reach(r) } else { 0.0 };
-            let Some(t) = w.one_touch(&x, r + reach) else {
+            let Some(t) = w.one_touch(&x, r + e.reach) else {
                 // Apart: what the springs held at the last step is lost.
-                ended += e.held;
+                ended += e.held(walls, self.ctx.dt);
                 e.clear();
                 continue;
             };
@@ -280,7 +364,10 @@ impl ChunkPass<'_> {
                     rolling: load.rolling_torque,
                     lost: load.damping_loss + load.friction_loss,
                     slid: load.sliding,
-                    energies: law.energies(&kin, &e.state[..law.state_len()], &load),
+                    energies: {
+                        let (stored, held) = law.energies(&kin, &e.state[..law.state_len()], &load);
+                        Energies::Evaluated(stored, held)
+                    },
                 }
             });
             self.book(q, e, booked);
@@ -304,7 +391,7 @@ impl ChunkPass<'_> {
         for l in 0..lanes.len {
             let q = lanes.queued[l];
             let e = &mut entries[q.entry as usize];
-            let law = law_of(self.walls, self.p, self.first, e);
+            let law = law_of(self.walls, e);
             let booked = b.active[l].then(|| {
                 if spring_dt > 0.0 {
                     for (c, s) in e.state.iter_mut().enumerate().take(law.state_len()) {
@@ -312,19 +399,14 @@ impl ChunkPass<'_> {
                     }
                 }
                 let lane = |a: &[[f64; LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
-                // What the energies of a law that batches read (`ContactLaw::energies`:
-                // the overlap and effective radius, the tangential stiffness and the
-                // history; a batched cohesion effect stores none, see `LaneCohesion`).
-                let load = ContactLoad { active: true, tangential_stiffness: b.tangential_stiffness[l], ..ContactLoad::default() };
-                let r = self.p.radius[self.first + e.o as usize];
-                let kin = energy_kinematics(b.wall_overlap[l], r, dt);
+                let r_eff = self.p.radius[self.first + e.o as usize];
                 Booked {
                     force: lane(&b.force),
                     torque: lane(&b.torque_i),
                     rolling: lane(&b.rolling_torque),
                     lost: b.damping_loss[l] + b.friction_loss[l],
                     slid: b.sliding[l],
-                    energies: law.energies(&kin, &e.state[..law.state_len()], &load),
+                    energies: Energies::Lane { overlap: b.wall_overlap[l], r_eff, stiffness: b.tangential_stiffness[l] },
                 }
             });
             self.book(q, e, booked);
@@ -341,7 +423,7 @@ impl ChunkPass<'_> {
     fn book(&mut self, q: Queued, e: &mut Entry, booked: Option<Booked>) {
         let acc = &mut self.acc;
         let Some(b) = booked else {
-            acc.dissipated += e.held;
+            acc.dissipated += e.held(self.walls, self.ctx.dt);
             e.clear();
             return;
         };
@@ -356,8 +438,7 @@ impl ChunkPass<'_> {
         acc.contacts[wi] += 1;
         acc.power += b.force.dot(&q.vc) + b.rolling.dot(&w.pose.omega);
         acc.dissipated += b.lost;
-        acc.stored += b.energies.0;
-        e.held = b.energies.1;
+        e.energies = b.energies;
     }
 }
 
@@ -372,8 +453,7 @@ struct Booked {
     lost: f64,
     /// Whether the tangential force sits on the Coulomb cap.
     slid: bool,
-    /// [`ContactLaw::energies`]: stored, and held by the history [J].
-    energies: (f64, f64),
+    energies: Energies,
 }
 
 /// Kinematics that hold only what the core law's energies read: the overlap and the
@@ -399,7 +479,6 @@ fn energy_kinematics(overlap: f64, r_eff: f64, dt: f64) -> ContactKinematics {
     }
 }
 
-fn law_of<'a>(walls: &'a [WallRt], p: &Particles, first: usize, e: &Entry) -> &'a ContactLaw {
-    let kind = p.kind[first + e.o as usize] as usize;
-    walls[e.wall as usize].laws[kind].as_ref().expect("a queued contact has a law")
+fn law_of<'a>(walls: &'a [WallRt], e: &Entry) -> &'a ContactLaw {
+    walls[e.wall as usize].laws[e.kind as usize].as_ref().expect("a queued contact has a law")
 }
