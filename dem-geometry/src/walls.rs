@@ -891,7 +891,7 @@ impl Walls {
     /// are computed when asked), otherwise the sum the last evaluation booked.
     fn stored_energy(&self, flat: Option<&flat::Flat>) -> f64 {
         match flat {
-            Some(f) if f.stale => f.stored(&self.walls),
+            Some(f) if f.evaluated => f.stored(&self.walls),
             _ => self.energy.stored,
         }
     }
@@ -1276,7 +1276,7 @@ impl ForceProvider for Walls {
         // On the flat pass the stored energy is the entries', computed when asked.
         self.energy.stored = total.stored;
         if let Some(f) = self.flat.as_mut() {
-            (f.stale, f.dt) = (true, dt);
+            (f.evaluated, f.dt) = (true, dt);
         }
         // Losses and work are booked once per step, by the evaluation that advances it
         // (not by one at a fixed state: set-up, a provider added, a particle moved).

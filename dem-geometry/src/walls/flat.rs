@@ -58,7 +58,7 @@ enum Energies {
     /// batched cohesion effect stores none, see `LaneCohesion`), from its lane.
     Lane { overlap: f64, r_eff: f64, stiffness: f64 },
     /// Carried in from the per-particle lists, which keep only what the history holds
-    /// [J]. The stored energy of such an entry is never read: [`Flat::stale`] is false
+    /// [J]. The stored energy of such an entry is never read: [`Flat::evaluated`] is false
     /// until the next evaluation, which replaces it.
     Held(f64),
 }
@@ -127,7 +127,7 @@ pub(super) struct Flat {
     /// Whether the entries were evaluated since they were made from the per-particle
     /// lists: then the walls' stored energy is theirs ([`stored`](Self::stored)), not
     /// the sum the walls kept.
-    pub stale: bool,
+    pub evaluated: bool,
     /// The time step of the last evaluation [s] (what the energies' kinematics carry).
     pub dt: f64,
 }
@@ -157,7 +157,7 @@ impl Flat {
                 Chunk { entries, lanes: None }
             })
             .collect();
-        Flat { n, chunks, stale: false, dt: 0.0 }
+        Flat { n, chunks, evaluated: false, dt: 0.0 }
     }
 
     /// The entries for new marks `near` of the same particles (no reorder since these
@@ -196,7 +196,7 @@ impl Flat {
 
     /// The elastic energy the live contacts store, as their last evaluation left them
     /// [J]: summed in the order the pass booked them (per chunk, then over the chunks),
-    /// so the same bits as booked each step. Meaningful while [`stale`](Self::stale).
+    /// so the same bits as booked each step. Meaningful while [`evaluated`](Self::evaluated).
     pub fn stored(&self, walls: &[WallRt]) -> f64 {
         let mut total = 0.0;
         for chunk in &self.chunks {
