@@ -345,8 +345,9 @@ impl ContactLaw {
     }
 
     /// Elastic energy held in the contact, given the load `evaluate` returned [J].
-    /// Walls book it for every wall contact each step, so the core law sums it with
-    /// static dispatch too (the same terms in the same order as the effect list).
+    /// The energy budget reads it for every contact, and walls for every contact they
+    /// evaluate one at a time, so the core law sums it with static dispatch too (the
+    /// same terms in the same order as the effect list).
     pub fn stored_energy(&self, k: &ContactKinematics, state: &[f64], load: &ContactLoad) -> f64 {
         if !load.active {
             return 0.0;
@@ -368,8 +369,8 @@ impl ContactLaw {
     }
 
     /// [`stored_energy`](Self::stored_energy) and [`history_energy`](Self::history_energy)
-    /// together, bit for bit, for a caller that books both for every contact each step
-    /// (walls): the fast path computes the springs' terms once.
+    /// together, bit for bit, for a caller that needs both (walls: what a contact stores,
+    /// and what its springs held when it ends): each effect's term is computed once.
     ///
     /// ```
     /// use dem_core::{ContactKinematics, ContactLaw, EffectRegistry, LawSpec, PairProperties, Vec3};
