@@ -262,6 +262,12 @@ impl LaneCohesion for JkrCohesion {
         [mode, c, 8.0 * PI * self.gamma, unit_factor(c)]
     }
 
+    /// Nothing at zero surface energy: the lane is then plain Hertz-Mindlin.
+    #[inline(always)]
+    fn acts(p: &[f64; COHESION_PARAMS]) -> bool {
+        p[0] != 0.0
+    }
+
     /// R*^(1/3) of a contact that may form now (kept in the history after: the cube
     /// root is taken once per contact).
     #[inline(always)]

@@ -733,6 +733,11 @@ fn cohesion_lane() -> impl Strategy<Value = CohesionLane> {
 /// per-pair pipeline bit for bit: forces, torques, histories (with the attached flag),
 /// losses and the energy released by contacts that end.
 fn check_cohesion(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
+    check_batch_states(law, &cohesion_inputs(law, gamma, lanes), dt, spring_dt)
+}
+
+/// The lanes' inputs and histories for `law`, overlaps in JKR units of `gamma`.
+fn cohesion_inputs(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane]) -> Vec<(PairInput, [f64; STATE_SLOTS])> {
     let soft = dem_core::Material::from_youngs("soft", 1e7, 0.3, 2500.0);
     let jkr = dem_jkr::JkrCohesion::new(soft_pair(0.5, 0.5, 0.1).e_eff, gamma);
     let density = 2500.0;
@@ -740,7 +745,7 @@ fn check_cohesion(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane], dt: f64,
     let _ = soft;
     let n = law.state_len();
     let cohesion_slots = n % 3; // jkr keeps one slot, sjkr none
-    let inputs: Vec<(PairInput, [f64; STATE_SLOTS])> = lanes
+    lanes
         .iter()
         .map(|&(r_i, r_j, u, dir, attached, [dv, w_i, w_j, dvp, wip, wjp], s, m)| {
             let r_eff = r_i * r_j / (r_i + r_j);
@@ -772,20 +777,33 @@ fn check_cohesion(law: &ContactLaw, gamma: f64, lanes: &[CohesionLane], dt: f64,
             }
             (input, state)
         })
-        .collect();
-    check_batch_states(law, &inputs, dt, spring_dt)
+        .collect()
 }
 
 /// [`check_batch_against_pipeline`] for histories of any layout.
 fn check_batch_states(law: &ContactLaw, inputs: &[(PairInput, [f64; STATE_SLOTS])], dt: f64, spring_dt: f64) -> Result<(), TestCaseError> {
-    let (params, kernel) = law.batch_params().expect("the law batches");
+    check_lanes_of_laws(&[law; LANES], inputs, dt, spring_dt)
+}
+
+/// [`check_batch_states`] with lane `l` of law `laws[l]` (laws of one kernel, as a batch
+/// mixes the pairs of several particle types).
+fn check_lanes_of_laws(
+    laws: &[&ContactLaw; LANES],
+    inputs: &[(PairInput, [f64; STATE_SLOTS])],
+    dt: f64,
+    spring_dt: f64,
+) -> Result<(), TestCaseError> {
+    let kernel = laws[0].batch_params().expect("the law batches").1;
     let mut batch = ContactBatch::default();
     for (l, (input, state)) in inputs.iter().enumerate() {
+        let (params, lane_kernel) = laws[l].batch_params().expect("the law batches");
+        prop_assert!(lane_kernel == kernel, "lane {}: the laws share a kernel", l);
         batch.set_params(l, &params);
-        batch.set(l, input, &state[..law.state_len()]);
+        batch.set(l, input, &state[..laws[l].state_len()]);
     }
     batch.evaluate_springs(kernel, dt, spring_dt);
     for (l, (p, state)) in inputs.iter().enumerate() {
+        let law = laws[l];
         let d = p.delta;
         let mut kin = ContactKinematics::between(
             d,
@@ -866,6 +884,25 @@ proptest! {
         let scale_gamma = if gamma > 0.0 { gamma } else { 0.1 };
         check_cohesion(&law, scale_gamma, &lanes, 1e-7, 1e-7)?;
         check_cohesion(&law, scale_gamma, &lanes, 1e-7, 0.0)?;
+    }
+
+    /// A batch mixing JKR lanes at zero surface energy (which do nothing, so that a batch
+    /// of only those skips the stage) with lanes at `gamma` > 0, as the pairs of two
+    /// particle types do: every lane equals its own law, whichever lanes act (none, some
+    /// or all of them).
+    #[test]
+    fn batch_of_idle_and_acting_cohesion_lanes_equals_each_lane_law(
+        variant in 0usize..6,
+        gamma in 1e-3f64..1.0,
+        acting in proptest::collection::vec(prop_oneof![1 => Just(true), 2 => Just(false)], LANES),
+        lanes in proptest::collection::vec(cohesion_lane(), LANES),
+    ) {
+        let pair = soft_pair(0.5, 0.5, 0.1);
+        let (idle, cohesive) = (cohesion_law(variant, true, 0.0, 0.0, &pair), cohesion_law(variant, true, gamma, 0.0, &pair));
+        let laws: [&ContactLaw; LANES] = std::array::from_fn(|l| if acting[l] { &cohesive } else { &idle });
+        let inputs = cohesion_inputs(&cohesive, gamma, &lanes);
+        check_lanes_of_laws(&laws, &inputs, 1e-7, 1e-7)?;
+        check_lanes_of_laws(&laws, &inputs, 1e-7, 0.0)?;
     }
 }
 

@@ -177,6 +177,14 @@ pub trait LaneCohesion: Copy + Send + Sync + 'static {
     fn prepare(_p: &[f64; COHESION_PARAMS], _r_eff: f64, _state: &[f64; COHESION_SLOTS], _may_touch: bool) -> f64 {
         0.0
     }
+    /// Whether a lane with constants `p` does anything. Where it does not (JKR at zero
+    /// surface energy), [`lane`](Self::lane) must leave the load and the history as they
+    /// are, and the kernel skips the stage in a batch where no lane acts: the same bits,
+    /// without arithmetic whose results every lane would discard.
+    #[inline(always)]
+    fn acts(_p: &[f64; COHESION_PARAMS]) -> bool {
+        true
+    }
     /// The effect on one contact: reads and rewrites the normal stage's results and the
     /// effect's history (`state[..SLOTS]`).
     fn lane(p: &[f64; COHESION_PARAMS], g: &LaneGeometry, aux: f64, state: &mut [f64; COHESION_SLOTS], load: &mut NormalLane);
@@ -206,6 +214,10 @@ impl LaneCohesion for NoCohesion {
     const HOLDS_APART: bool = false;
     fn lane_params(&self) -> [f64; COHESION_PARAMS] {
         [0.0; COHESION_PARAMS]
+    }
+    #[inline(always)]
+    fn acts(_: &[f64; COHESION_PARAMS]) -> bool {
+        false
     }
     #[inline(always)]
     fn lane(_: &[f64; COHESION_PARAMS], _: &LaneGeometry, _: f64, _: &mut [f64; COHESION_SLOTS], _: &mut NormalLane) {}
@@ -984,6 +996,13 @@ impl ContactBatch {
         }
     }
 
+    /// Whether the cohesion stage of any lane acts ([`LaneCohesion::acts`]; lanes left
+    /// empty count too, which is only ever more work).
+    #[inline(always)]
+    fn cohesion_acts<S: Stages>(&self) -> bool {
+        (0..LANES).any(|l| <S::Cohesion as LaneCohesion>::acts(&self.param(COHESION, l)))
+    }
+
     /// The kernel of stages `S`.
     ///
     /// Sliding is rare where the kernel matters (packed beds: 0.15 % of the contacts of
@@ -992,10 +1011,12 @@ impl ContactBatch {
     /// is the batch evaluated again, in full (the input history is never overwritten).
     /// Lanes that do not slide get the same bits either way. Where a lane is expected to
     /// slide ([`expect_sliding`](Self::expect_sliding)), the full pass runs alone.
+    ///
+    /// `COHESIVE`: whether the cohesion stage is evaluated ([`cohesion_acts`](Self::cohesion_acts)).
     #[inline(always)]
-    fn run<S: Stages, const WALL: bool>(&mut self, dt: f64, spring_dt: f64) {
-        if self.sliding_expected || self.lanes::<S, false, WALL>(dt, spring_dt) {
-            self.lanes::<S, true, WALL>(dt, spring_dt);
+    fn run<S: Stages, const WALL: bool, const COHESIVE: bool>(&mut self, dt: f64, spring_dt: f64) {
+        if self.sliding_expected || self.lanes::<S, false, WALL, COHESIVE>(dt, spring_dt) {
+            self.lanes::<S, true, WALL, COHESIVE>(dt, spring_dt);
         }
     }
 
@@ -1003,7 +1024,7 @@ impl ContactBatch {
     /// order; `COULOMB`: whether the Coulomb branch is evaluated
     /// ([`LaneMode::coulomb`]). Returns whether any lane slides.
     #[inline(always)]
-    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool, const COHESIVE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
         type C<S> = <S as Stages>::Cohesion;
         let mode = LaneMode { coulomb: COULOMB, held_apart: C::<S>::HOLDS_APART };
         let [n0, d0, c0, t0, r0, _] = offsets::<S>();
@@ -1032,7 +1053,9 @@ impl ContactBatch {
                 has_friction_load: load.has_friction_load,
                 friction_load: load.friction_load,
             };
-            C::<S>::lane(&self.param(COHESION, l), &geometry, self.aux[l], &mut cohesion, &mut n);
+            if COHESIVE {
+                C::<S>::lane(&self.param(COHESION, l), &geometry, self.aux[l], &mut cohesion, &mut n);
+            }
             (load.active, load.normal_elastic, load.normal_damping, load.normal_cohesion) =
                 (n.active, n.normal_elastic, n.normal_damping, n.normal_cohesion);
             (load.has_friction_load, load.friction_load) = (n.has_friction_load, n.friction_load);
@@ -1095,14 +1118,33 @@ fn released<S: Stages>(b: &ContactBatch, l: usize, dt: f64) -> f64 {
 /// The kernel of stages `S` on the widest SIMD the CPU has.
 fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     b.prepare::<S::Cohesion>(offsets::<S>()[2]);
+    if b.cohesion_acts::<S>() {
+        evaluate::<S, WALL, true>(b, dt, spring_dt);
+    } else {
+        evaluate::<S, WALL, false>(b, dt, spring_dt);
+    }
+}
+
+/// [`ContactBatch::run`] on the widest SIMD the CPU has. Each kernel stays a function
+/// of its own (the SIMD ones by their target features), so that the compiler
+/// vectorises each: with both kernels of a law inlined into one function, one of them
+/// came out scalar.
+#[inline(always)]
+fn evaluate<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     #[cfg(target_arch = "x86_64")]
     match simd::level() {
         // SAFETY: the CPU supports the instruction set (checked at run time).
-        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL>(b, dt, spring_dt) },
-        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL>(b, dt, spring_dt) },
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL, COHESIVE>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL, COHESIVE>(b, dt, spring_dt) },
         simd::Level::Portable => {}
     }
-    b.run::<S, WALL>(dt, spring_dt);
+    evaluate_portable::<S, WALL, COHESIVE>(b, dt, spring_dt);
+}
+
+/// [`evaluate`] without a target feature.
+#[inline(never)]
+fn evaluate_portable<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+    b.run::<S, WALL, COHESIVE>(dt, spring_dt);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1156,13 +1198,13 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S, WALL>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S, WALL, COHESIVE>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S, WALL>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+        b.run::<S, WALL, COHESIVE>(dt, spring_dt);
     }
 
     /// [`ContactBatch::gather`] by AVX-512 gathers: the same loads and the same
