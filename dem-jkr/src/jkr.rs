@@ -190,8 +190,14 @@ fn overlap_unit(factor: f64, r_cbrt: f64) -> f64 {
 /// The start bounds the root from above: about the minimum, tau^4 - tau is
 /// X_SEPARATION + 6 TAU_MIN^2 h^2 + (terms >= 0) with h = tau - TAU_MIN, so
 /// q = TAU_MIN + sqrt((x - X_SEPARATION) / (6 TAU_MIN^2)) >= root, and then
-/// (x + q)^(1/4) lies between the root and q. Two Halley steps follow (cubic
-/// convergence): 1e-14 relative from the start's worst 2e-5.
+/// (x + q)^(1/4) lies between the root and q, at most 2.2 % above the root (near
+/// x = 1.5). Two Halley steps follow (cubic convergence; Halley 1694, as in Press et
+/// al. 2007, Sec. 9.4): 1e-5, then 2.5e-14 relative (4e-9 at the fold, where the root is
+/// a double one and x's own rounding limits it).
+///
+/// What it costs (a batch kernel of eight JKR lanes, ns per lane, BENCHMARKS.md): the
+/// start 3.1, each Halley step 2.1 of a lane's 22; the chain of dependent operations
+/// sets it more than the divider does.
 #[inline(always)]
 fn tau(x: f64) -> f64 {
     const K: f64 = 1.0 / (6.0 * TAU_MIN * TAU_MIN);
@@ -317,5 +323,49 @@ impl LaneCohesion for JkrCohesion {
         };
         load.friction_load = if hold { by_rule } else { load.friction_load };
         load.has_friction_load = hold || load.has_friction_load;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The root against tau^4 - tau = x solved to 40 digits (mpmath 1.3, Newton from
+    /// above on the double of each x). Over 7,583 such x from 1e-6 above the fold to 1e12
+    /// the worst was 2.5e-14 relative, next to the fold (4.4e-9 closer to it, where the
+    /// root is a double one); 3e-14 here.
+    #[test]
+    fn the_root_is_the_quartic_one_to_the_last_bits() {
+        let roots = [
+            (-0.47, 0.661_637_635_450_418_1),
+            (-0.3, 0.868_217_874_984_032_5),
+            (0.0, 1.0),
+            (0.5, 1.129_900_727_913_166_3),
+            (1.0, 1.220_744_084_605_759_5),
+            (2.0, 1.353_209_964_199_324_4),
+            (10.0, 1.855_584_528_640_937_9),
+            (1e3, 5.631_313_388_949_914_4),
+            (1e6, 31.623_026_600_695_58),
+        ];
+        for (x, root) in roots {
+            let t = tau(x);
+            assert!(((t - root) / root).abs() < 3e-14, "tau({x}) = {t:e}, the root is {root:e}");
+        }
+    }
+
+    /// Near the fold the root is a double one, and the roundings of x and of t^4 - t - x
+    /// limit what any f64 method gets: at x = X_SEPARATION + 1e-10 the root
+    /// 0.629_967_005_463_724_7 (TAU_MIN + 6.48e-6) moves by 2e-12 per rounding of x.
+    #[test]
+    fn the_root_holds_at_the_fold_and_never_falls_below_it() {
+        assert!((tau(X_SEPARATION) - TAU_MIN).abs() < 3e-9 * TAU_MIN, "{:e}", tau(X_SEPARATION));
+        let x = X_SEPARATION + 1e-10;
+        let t = tau(x);
+        assert!((t - 0.629_967_005_463_724_7).abs() < 1e-11, "{t:e}");
+        // Lanes below the fold (released contacts) compute a value they discard: finite.
+        for x in [X_SEPARATION - 1.0, -1e3, -1e300] {
+            let t = tau(x);
+            assert!(t.is_finite() && t >= TAU_MIN, "tau({x:e}) = {t:e}");
+        }
     }
 }
