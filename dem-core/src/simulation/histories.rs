@@ -9,7 +9,7 @@ impl Simulation {
     ///
     /// The histories are carried by index, not through a map of particle ids: the
     /// loaded ones are first copied out of the old state, which is then freed, and each
-    /// pair of the new list finds its old pair by a search in the old list's row. A
+    /// of them finds its new pair by a search in the new list's row. A
     /// rebuild of the five-plane bed (20,412 spheres, 46,000 loaded contacts) then
     /// holds 2.2 MB of compact histories beside the new state, where an id map (2.2 MB)
     /// and the whole old state (3.5 MB) made it the run's memory peak.
@@ -53,9 +53,8 @@ impl Simulation {
             p.on_list_build(&self.particles, 0.5 * self.search.skin);
         }
         self.state = vec![0.0; self.search.list.len() * self.stride];
-        if !old.kept.is_empty() {
-            let find = |i: usize, j: usize| old.find(old_index[i] as usize, old_index[j] as usize);
-            self.carry_histories(&old.state, find);
+        if !old.pairs.is_empty() {
+            self.carry_loaded(&old, &old_index);
         }
         drop(old);
         self.reset_pair_buffers();
@@ -109,6 +108,39 @@ impl Simulation {
                     let li = self.law_index[kinds.0 * self.ntypes + kinds.1];
                     self.laws[li as usize].swap_state(dst);
                 }
+            }
+        }
+    }
+
+    /// Copies the histories of `old` to the pairs of the new list, where `old_index[i]`
+    /// is the old dense index of particle `i`: each loaded history looks up its pair in
+    /// the new (sorted) row of its first particle, one search per contact instead of two
+    /// per listed pair, and is turned round where the pair's particles swapped order.
+    fn carry_loaded(&mut self, old: &LoadedHistories, old_index: &[u32]) {
+        let stride = self.stride;
+        let size = old.pairs.iter().map(|p| p[1] as usize + 1).max().unwrap_or(0);
+        let mut new_of_old = vec![u32::MAX; size];
+        for (i, &o) in old_index.iter().enumerate() {
+            if let Some(slot) = new_of_old.get_mut(o as usize) {
+                *slot = i as u32;
+            }
+        }
+        let list = &self.search.list;
+        for (c, &[a, b]) in old.pairs.iter().enumerate() {
+            let (i, j) = (new_of_old[a as usize], new_of_old[b as usize]);
+            if i == u32::MAX || j == u32::MAX {
+                continue; // a particle removed
+            }
+            let (lo, hi) = (i.min(j) as usize, i.max(j) as usize);
+            let row = list.offsets[lo] as usize..list.offsets[lo + 1] as usize;
+            let Ok(at) = list.neighbours[row.clone()].binary_search(&(hi as u32)) else { continue };
+            let k = row.start + at;
+            let dst = &mut self.state[k * stride..(k + 1) * stride];
+            dst.copy_from_slice(&old.state[c * stride..(c + 1) * stride]);
+            if i > j {
+                let kinds = (self.particles.kind[lo] as usize, self.particles.kind[hi] as usize);
+                let li = self.law_index[kinds.0 * self.ntypes + kinds.1];
+                self.laws[li as usize].swap_state(dst);
             }
         }
     }
@@ -197,12 +229,10 @@ impl Simulation {
 }
 
 /// The loaded contact histories of a pair list, copied out of the full state before a
-/// rebuild (see [`Simulation::rebuild`]): the old list's rows, the indices of its pairs
-/// that hold a history (ascending) and those histories, `stride` values each.
+/// rebuild (see [`Simulation::rebuild`]): the old pairs that hold one, as old dense
+/// particles (a, b) with a < b, and their histories, `stride` values each.
 struct LoadedHistories {
-    offsets: Vec<u32>,
-    neighbours: Vec<u32>,
-    kept: Vec<u32>,
+    pairs: Vec<[u32; 2]>,
     state: Vec<f64>,
 }
 
@@ -213,30 +243,21 @@ impl LoadedHistories {
         let list = std::mem::take(&mut sim.search.list);
         let full = std::mem::take(&mut sim.state);
         sim.schedule = Schedule::default();
-        let mut kept = Vec::new();
+        let mut pairs = Vec::new();
         let mut state = Vec::new();
         if stride > 0 {
+            // The row of pair k, found by walking the rows along with the pairs.
+            let mut row = 0;
             for (k, h) in full.chunks_exact(stride).enumerate() {
                 if h.iter().any(|&x| x != 0.0) {
-                    kept.push(k as u32);
+                    while list.offsets[row + 1] as usize <= k {
+                        row += 1;
+                    }
+                    pairs.push([row as u32, list.neighbours[k]]);
                     state.extend_from_slice(h);
                 }
             }
         }
-        LoadedHistories { offsets: list.offsets, neighbours: list.neighbours, kept, state }
-    }
-
-    /// The compact index of the history of the old pair of old dense particles `a` and
-    /// `b`, and whether that pair was listed as (b, a).
-    fn find(&self, a: usize, b: usize) -> Option<(usize, bool)> {
-        let (lo, hi) = (a.min(b), a.max(b));
-        if lo + 1 >= self.offsets.len() {
-            return None;
-        }
-        let row = self.offsets[lo] as usize..self.offsets[lo + 1] as usize;
-        let at = self.neighbours[row.clone()].binary_search(&(hi as u32)).ok()?;
-        let k = (row.start + at) as u32;
-        let c = self.kept.binary_search(&k).ok()?;
-        Some((c, a > b))
+        LoadedHistories { pairs, state }
     }
 }
