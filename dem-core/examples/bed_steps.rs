@@ -1,6 +1,6 @@
 //! Runs `steps` steps of the settled bed (after `settled_bed` has cached it), then as
 //! many again timed, and prints where the time went per particle-step. One thread, or
-//! `DEM_THREADS`. For instruction counts: `valgrind --tool=callgrind
+//! `DEM_THREADS`; `DEM_TRACK_DISSIPATION=0` without booking the contacts' losses. For instruction counts: `valgrind --tool=callgrind
 //! --toggle-collect='*step_inner*' target/release/examples/bed_steps 20`.
 
 use dem_core::{EffectRegistry, Simulation, bench_scenes::settled_bed};
@@ -13,6 +13,7 @@ fn main() {
     let cache = std::env::temp_dir().join("dem_bed_27_28_30000.json");
     sim.restore_checkpoint(&cache).expect("run the settled_bed example first");
     sim.set_dt(2e-6).unwrap();
+    sim.set_dissipation_tracking(std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0"));
     sim.run_steps(steps).unwrap();
     sim.reset_timings();
     sim.run_steps(steps).unwrap();

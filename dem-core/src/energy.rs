@@ -31,11 +31,16 @@ pub struct EnergyBudget {
     /// domain or a `[[remove]]` region).
     #[serde(default)]
     pub removed: f64,
+    /// The run does not book what particle contacts dissipate (`[run]
+    /// track_dissipation = false`): `dissipated_damping` and `dissipated_friction` stay
+    /// zero and `total()` is not conserved.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub dissipation_untracked: bool,
 }
 
 impl EnergyBudget {
     /// Total mechanical energy plus everything dissipated, minus the work put in:
-    /// the conserved quantity.
+    /// the conserved quantity (unless [`dissipation_untracked`](Self::dissipation_untracked)).
     pub fn total(&self) -> f64 {
         self.kinetic_translational
             + self.kinetic_rotational
@@ -61,14 +66,20 @@ impl std::fmt::Display for EnergyBudget {
         writeln!(f, "kinetic (rotation)     {:>14.6e} J", self.kinetic_rotational)?;
         writeln!(f, "gravitational          {:>14.6e} J", self.gravitational)?;
         writeln!(f, "contact elastic        {:>14.6e} J", self.contact_elastic)?;
-        writeln!(f, "dissipated, damping    {:>14.6e} J", self.dissipated_damping)?;
-        writeln!(f, "dissipated, friction   {:>14.6e} J", self.dissipated_friction)?;
+        if self.dissipation_untracked {
+            writeln!(f, "dissipated, damping    not tracked ([run] track_dissipation = false)")?;
+            writeln!(f, "dissipated, friction   not tracked")?;
+        } else {
+            writeln!(f, "dissipated, damping    {:>14.6e} J", self.dissipated_damping)?;
+            writeln!(f, "dissipated, friction   {:>14.6e} J", self.dissipated_friction)?;
+        }
         writeln!(f, "providers stored       {:>14.6e} J", self.provider_stored)?;
         writeln!(f, "providers dissipated   {:>14.6e} J", self.provider_dissipated)?;
         writeln!(f, "work in (walls)        {:>14.6e} J", self.work_in)?;
         if self.removed != 0.0 {
             writeln!(f, "removed particles      {:>14.6e} J", self.removed)?;
         }
-        write!(f, "total                  {:>14.6e} J", self.total())
+        let note = if self.dissipation_untracked { " (without the contacts' dissipation: not conserved)" } else { "" };
+        write!(f, "total                  {:>14.6e} J{note}", self.total())
     }
 }

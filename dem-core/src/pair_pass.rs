@@ -347,6 +347,8 @@ pub(crate) struct PairContext<'a> {
     pub spring_dt: f64,
     /// Largest reach of any law [m].
     pub reach: f64,
+    /// Whether the batched pairs book their losses ([`ContactBatch::book_losses`]).
+    pub book_losses: bool,
 }
 
 /// Pairs waiting in a batch.
@@ -926,6 +928,7 @@ impl PairContext<'_> {
             unsafe { b.gather::<SLOTS>(sources, &pending.i, &pending.j, &pending.pair, data.state, self.rolling.reads_inertia()) };
         }
         b.expect_sliding(std::mem::take(&mut pending.slid));
+        b.book_losses(self.book_losses);
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         for l in 0..len {
             let (lk, i, j) = (pending.pair[l], pending.i[l] as usize + lo, pending.j[l] as usize + lo);
@@ -1126,6 +1129,7 @@ impl PairContext<'_> {
         }
         let b = &mut pending.batch;
         b.expect_sliding(std::mem::take(&mut pending.slid));
+        b.book_losses(self.book_losses);
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         let slots = self.rolling.slots();
         for l in 0..pending.len {

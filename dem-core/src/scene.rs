@@ -337,6 +337,21 @@ pub struct RunSettings {
     /// with an error.
     #[serde(default)]
     pub remove_outside_domain: bool,
+    /// Book the energy that contact damping and friction dissipate, for the energy
+    /// budget ([`EnergyBudget`](crate::EnergyBudget)). Off, the contact kernel skips
+    /// what only the losses need (27 % of its operations on the core law; a dense bed's
+    /// step 2-6 % faster on a Zen 1 EPYC) with the same trajectory to the bit, and the
+    /// budget's particle-contact dissipation stays at zero, marked untracked (walls and
+    /// bonds still book theirs).
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub track_dissipation: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+fn is_true(x: &bool) -> bool {
+    *x
 }
 
 fn default_safety() -> f64 {
@@ -358,6 +373,7 @@ impl Default for RunSettings {
             allow_large_time_step: false,
             threads: 0,
             remove_outside_domain: false,
+            track_dissipation: true,
         }
     }
 }

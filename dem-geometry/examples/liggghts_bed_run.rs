@@ -8,6 +8,9 @@
 //! `cargo run --release -p dem-geometry --example liggghts_bed_run -- THREADS [WARM] [STEPS] [NX NZ]`
 //! (defaults 5,000 and 20,000 steps, the 27 x 27 x 28 bed). Every particle of this bed
 //! moves, so its particle-steps are moving particles' steps.
+//!
+//! `DEM_TRACK_DISSIPATION=0` runs without booking the contacts' dissipation, as the
+//! LIGGGHTS deck runs (it computes no energy budget); the default books it.
 
 fn main() {
     dem_core::memory::return_freed_arrays_to_the_system();
@@ -16,6 +19,8 @@ fn main() {
     let (nx, nz) = (arg(4, 27) as u32, arg(5, 28) as u32);
     let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench-cache");
     let mut sim = dem_geometry::bench::liggghts_bed_settled_sized(&cache, nx, nz, threads);
+    let tracked = std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0");
+    sim.set_dissipation_tracking(tracked);
     sim.run_steps(warm).expect("warm-up");
     let clock = std::time::Instant::now();
     sim.run_steps(steps).expect("timed run");
@@ -27,9 +32,10 @@ fn main() {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     let kb = |key: &str| status.lines().find(|l| l.starts_with(key)).and_then(|l| l.split_whitespace().nth(1)).unwrap_or("?").to_string();
     println!(
-        "dem-core: {threads} thread(s), {n} particles, {steps} steps in {seconds:.2} s: {:.3} million particle-steps/s ({:.1} ns per particle-step), {contacts:.2} contacts per particle, RSS {} kB at the end, {} kB at the peak | {}",
+        "dem-core: {threads} thread(s), {n} particles, {steps} steps in {seconds:.2} s: {:.3} million particle-steps/s ({:.1} ns per particle-step), {contacts:.2} contacts per particle, dissipation {}, RSS {} kB at the end, {} kB at the peak | {}",
         rate / 1e6,
         1e9 / rate,
+        if tracked { "booked" } else { "not booked" },
         kb("VmRSS:"),
         kb("VmHWM:"),
         dem_core::bench_scenes::host()

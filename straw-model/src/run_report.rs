@@ -163,8 +163,13 @@ pub fn write(exp: &Experiment, summary: &ExperimentSummary, out: &Path) -> anyho
         sim.threads(),
         summary.model_hash
     ));
+    let meaning = if e.dissipation_untracked {
+        "; the contacts' dissipation was not booked (`run.track_dissipation = false`), so this is no measure of the time-integration error"
+    } else {
+        ": the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`)"
+    };
     text.push_str(&format!(
-        "\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{e}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {} of itself over the whole run (from its first step, resumes included): the time-integration error, second order in the time step (halving `run.dt` cuts it about four times; `tests/tests/energy_budget.rs`).\n",
+        "\n## Energy budget [J]\n\nAt the end of the run:\n\n```\n{e}\n```\n\nThe total (kinetic + potential + stored + dissipated + removed - work in) changed by {} of itself over the whole run (from its first step, resumes included){meaning}.\n",
         sig(drift, 2)
     ));
     if let Some(p) = &summary.pvd {

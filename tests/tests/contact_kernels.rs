@@ -6,7 +6,7 @@
 //! sections 1.2 to 1.4 (HM-1, HM-2) and 2.1 to 2.3 (rolling).
 
 use dem_core::contact::EffectSpec;
-use dem_core::contact::batch::{ContactBatch, LANES, PairInput, STATE_SLOTS};
+use dem_core::contact::batch::{BatchKernel, ContactBatch, LANES, PairInput, STATE_SLOTS};
 use dem_core::{ContactKinematics, ContactLaw, ContactLoad, EffectRegistry, Interaction, LawSpec, PairProperties, Scene, Vec3};
 use proptest::prelude::*;
 use tests::*;
@@ -423,7 +423,9 @@ fn check_batch_against_pipeline(
         batch.set(l, input, &state[..law.state_len()]);
     }
     batch.expect_sliding(expect_sliding);
+    let unbooked = batch.clone();
     batch.evaluate_springs(rolling, dt, spring_dt);
+    check_unbooked(unbooked, &batch, rolling, dt, spring_dt)?;
     for (l, (p, state)) in inputs.iter().enumerate() {
         let d = p.delta;
         let (v_i, w_i, w_j) = (p.dv, p.w_i, p.w_j);
@@ -454,6 +456,40 @@ fn check_batch_against_pipeline(
         prop_assert_eq!(bits(lane(&batch.torque_j)), bits(tj), "lane {}: torque on j", l);
         prop_assert_eq!(batch.damping_loss[l].to_bits(), load.damping_loss.to_bits(), "lane {}: damping loss", l);
         prop_assert_eq!(batch.friction_loss[l].to_bits(), load.friction_loss.to_bits(), "lane {}: friction loss", l);
+    }
+    Ok(())
+}
+
+/// `unbooked` (a batch as loaded) evaluated without booking its losses
+/// ([`ContactBatch::book_losses`]) against `booked`, the same batch evaluated with them:
+/// every lane's activity, sliding, history, force and torques the same bits, and no
+/// loss booked. What the kernel skips then feeds only the losses.
+fn check_unbooked(
+    mut unbooked: ContactBatch,
+    booked: &ContactBatch,
+    kernel: BatchKernel,
+    dt: f64,
+    spring_dt: f64,
+) -> Result<(), TestCaseError> {
+    unbooked.book_losses(false);
+    unbooked.evaluate_springs(kernel, dt, spring_dt);
+    let bits = |a: &[[f64; LANES]; 3], l: usize| [a[0][l].to_bits(), a[1][l].to_bits(), a[2][l].to_bits()];
+    for l in 0..LANES {
+        prop_assert_eq!(unbooked.active[l], booked.active[l], "lane {}: active without the losses", l);
+        prop_assert_eq!(unbooked.sliding[l], booked.sliding[l], "lane {}: sliding without the losses", l);
+        for c in 0..STATE_SLOTS {
+            prop_assert_eq!(
+                unbooked.state_out[c][l].to_bits(),
+                booked.state_out[c][l].to_bits(),
+                "lane {}: history slot {} without the losses",
+                l,
+                c
+            );
+        }
+        prop_assert_eq!(bits(&unbooked.force, l), bits(&booked.force, l), "lane {}: force without the losses", l);
+        prop_assert_eq!(bits(&unbooked.torque_i, l), bits(&booked.torque_i, l), "lane {}: torque on i without the losses", l);
+        prop_assert_eq!(bits(&unbooked.torque_j, l), bits(&booked.torque_j, l), "lane {}: torque on j without the losses", l);
+        prop_assert!(unbooked.damping_loss[l] == 0.0 && unbooked.friction_loss[l] == 0.0, "lane {}: a loss booked without the losses", l);
     }
     Ok(())
 }
@@ -801,7 +837,9 @@ fn check_lanes_of_laws(
         batch.set_params(l, &params);
         batch.set(l, input, &state[..laws[l].state_len()]);
     }
+    let unbooked = batch.clone();
     batch.evaluate_springs(kernel, dt, spring_dt);
+    check_unbooked(unbooked, &batch, kernel, dt, spring_dt)?;
     for (l, (p, state)) in inputs.iter().enumerate() {
         let law = laws[l];
         let d = p.delta;

@@ -706,6 +706,8 @@ pub struct ContactBatch {
     pub friction_loss: Lanes,
     /// Whether some lane is expected to slide ([`expect_sliding`](Self::expect_sliding)).
     sliding_expected: bool,
+    /// Whether the pair kernel leaves the losses out ([`book_losses`](Self::book_losses)).
+    skip_losses: bool,
     /// Particle-wall lanes only: each lane's distance from the surface to the centre
     /// (input, [`set_wall`](Self::set_wall)) [m] ...
     wall_distance: Lanes,
@@ -729,6 +731,25 @@ impl ContactBatch {
     #[inline(always)]
     pub fn expect_sliding(&mut self, yes: bool) {
         self.sliding_expected = yes;
+    }
+
+    /// Whether the next evaluations of pair lanes book the energy their contacts
+    /// dissipate (the default) into [`damping_loss`](Self::damping_loss) and
+    /// [`friction_loss`](Self::friction_loss). Without, those stay zero and the kernel
+    /// skips what only they need (a quarter of the core law's operations, a square root
+    /// and a division a lane); forces, torques and histories are the same bits either way.
+    /// Particle-wall lanes ([`evaluate_walls`](Self::evaluate_walls)) always book them.
+    ///
+    /// ```
+    /// use dem_core::contact::batch::{BatchRolling, ContactBatch};
+    /// let mut b = ContactBatch::default();
+    /// b.book_losses(false);
+    /// b.evaluate(BatchRolling::Epsd2, 1e-6);
+    /// assert!(b.damping_loss.iter().chain(&b.friction_loss).all(|&x| x == 0.0));
+    /// ```
+    #[inline(always)]
+    pub fn book_losses(&mut self, yes: bool) {
+        self.skip_losses = !yes;
     }
 
     /// Sets the law constants of lane `l` (they stay until set again).
@@ -1014,9 +1035,9 @@ impl ContactBatch {
     ///
     /// `COHESIVE`: whether the cohesion stage is evaluated ([`cohesion_acts`](Self::cohesion_acts)).
     #[inline(always)]
-    fn run<S: Stages, const WALL: bool, const COHESIVE: bool>(&mut self, dt: f64, spring_dt: f64) {
-        if self.sliding_expected || self.lanes::<S, false, WALL, COHESIVE>(dt, spring_dt) {
-            self.lanes::<S, true, WALL, COHESIVE>(dt, spring_dt);
+    fn run<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(&mut self, dt: f64, spring_dt: f64) {
+        if self.sliding_expected || self.lanes::<S, false, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt) {
+            self.lanes::<S, true, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
         }
     }
 
@@ -1024,9 +1045,13 @@ impl ContactBatch {
     /// order; `COULOMB`: whether the Coulomb branch is evaluated
     /// ([`LaneMode::coulomb`]). Returns whether any lane slides.
     #[inline(always)]
-    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool, const COHESIVE: bool>(&mut self, dt: f64, spring_dt: f64) -> bool {
+    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+        &mut self,
+        dt: f64,
+        spring_dt: f64,
+    ) -> bool {
         type C<S> = <S as Stages>::Cohesion;
-        let mode = LaneMode { coulomb: COULOMB, held_apart: C::<S>::HOLDS_APART };
+        let mode = LaneMode { coulomb: COULOMB, held_apart: C::<S>::HOLDS_APART, accounts: ACCOUNTS };
         let [n0, d0, c0, t0, r0, _] = offsets::<S>();
         let (ns, ds, cs, ts, rs) = (
             <S::Normal as LaneEffect>::SLOTS,
@@ -1118,10 +1143,13 @@ fn released<S: Stages>(b: &ContactBatch, l: usize, dt: f64) -> f64 {
 /// The kernel of stages `S` on the widest SIMD the CPU has.
 fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     b.prepare::<S::Cohesion>(offsets::<S>()[2]);
-    if b.cohesion_acts::<S>() {
-        evaluate::<S, WALL, true>(b, dt, spring_dt);
-    } else {
-        evaluate::<S, WALL, false>(b, dt, spring_dt);
+    // Particle-wall lanes always book their losses (the walls' pass is a small part of
+    // a step), so only the pair kernel has a form without them.
+    match (b.cohesion_acts::<S>(), WALL || !b.skip_losses) {
+        (true, true) => evaluate::<S, WALL, true, true>(b, dt, spring_dt),
+        (false, true) => evaluate::<S, WALL, false, true>(b, dt, spring_dt),
+        (true, false) => evaluate::<S, false, true, false>(b, dt, spring_dt),
+        (false, false) => evaluate::<S, false, false, false>(b, dt, spring_dt),
     }
 }
 
@@ -1130,21 +1158,25 @@ fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_d
 /// vectorises each: with both kernels of a law inlined into one function, one of them
 /// came out scalar.
 #[inline(always)]
-fn evaluate<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
+fn evaluate<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     #[cfg(target_arch = "x86_64")]
     match simd::level() {
         // SAFETY: the CPU supports the instruction set (checked at run time).
-        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL, COHESIVE>(b, dt, spring_dt) },
-        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL, COHESIVE>(b, dt, spring_dt) },
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt) },
         simd::Level::Portable => {}
     }
-    evaluate_portable::<S, WALL, COHESIVE>(b, dt, spring_dt);
+    evaluate_portable::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt);
 }
 
 /// [`evaluate`] without a target feature.
 #[inline(never)]
-fn evaluate_portable<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-    b.run::<S, WALL, COHESIVE>(dt, spring_dt);
+fn evaluate_portable<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+    b: &mut ContactBatch,
+    dt: f64,
+    spring_dt: f64,
+) {
+    b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1198,13 +1230,21 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S, WALL, COHESIVE>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+        b: &mut ContactBatch,
+        dt: f64,
+        spring_dt: f64,
+    ) {
+        b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool, const COHESIVE: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-        b.run::<S, WALL, COHESIVE>(dt, spring_dt);
+    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+        b: &mut ContactBatch,
+        dt: f64,
+        spring_dt: f64,
+    ) {
+        b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
     }
 
     /// [`ContactBatch::gather`] by AVX-512 gathers: the same loads and the same

@@ -127,11 +127,17 @@ pub struct LaneMode {
     /// inactive load as it was (normal, damping) and the terms of a contact held at zero
     /// stiffness (`epsd2`).
     pub held_apart: bool,
+    /// Book the energy the stage dissipates ([`LaneLoad::damping_loss`],
+    /// [`LaneLoad::friction_loss`]) for the energy budget. When false the losses are
+    /// left as they are and only what they alone need is skipped (in the core law, a
+    /// square root and a division a lane, a quarter of its operations); the force,
+    /// the torques and the histories must come out the same bits either way.
+    pub accounts: bool,
 }
 
 impl LaneMode {
     /// One contact at a time: everything evaluated.
-    pub const PAIR: LaneMode = LaneMode { coulomb: true, held_apart: true };
+    pub const PAIR: LaneMode = LaneMode { coulomb: true, held_apart: true, accounts: true };
 }
 
 /// A core-stage effect with a lane form.

@@ -39,6 +39,27 @@ impl Simulation {
         Ok(())
     }
 
+    /// Turns the booking of what particle contacts dissipate on or off
+    /// ([`RunSettings::track_dissipation`](crate::scene::RunSettings::track_dissipation)):
+    /// off, steps skip it (the same trajectory, faster) and [`energy`](Self::energy)
+    /// marks the budget untracked; the losses booked so far stay. The setting is part
+    /// of the scene, so a checkpoint saved after it resumes only with the same setting.
+    ///
+    /// ```
+    /// use dem_core::{EffectRegistry, Simulation, bench_scenes::settled_bed};
+    /// let build = || Simulation::from_scene(&settled_bed(3, 2, 1e-5), &EffectRegistry::with_core()).unwrap();
+    /// let (mut booked, mut free) = (build(), build());
+    /// free.set_dissipation_tracking(false);
+    /// booked.run_steps(1500).unwrap();
+    /// free.run_steps(1500).unwrap();
+    /// assert_eq!(booked.particles().pos, free.particles().pos, "the same trajectory");
+    /// assert!(booked.energy().dissipated_damping > 0.0 && !booked.energy().dissipation_untracked);
+    /// assert!(free.energy().dissipated_damping == 0.0 && free.energy().dissipation_untracked);
+    /// ```
+    pub fn set_dissipation_tracking(&mut self, yes: bool) {
+        self.scene.run.track_dissipation = yes;
+    }
+
     /// The stable time-step limit and its parts.
     pub fn time_step_limit(&self) -> &TimeStepLimit {
         &self.limit

@@ -10,6 +10,7 @@ impl Simulation {
             dissipated_damping: self.damping_loss,
             dissipated_friction: self.friction_loss,
             removed: self.removed_energy,
+            dissipation_untracked: !self.scene.run.track_dissipation,
             ..Default::default()
         };
         for i in 0..p.len() {

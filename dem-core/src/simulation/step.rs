@@ -4,7 +4,7 @@ use super::*;
 
 impl Simulation {
     /// Contact forces of every pair, summed per particle. With `account` the dissipated
-    /// energy is added to the budget; `zeroed`: the force and torque sums are already
+    /// energy is booked and added to the budget (without, the batched kernel skips it); `zeroed`: the force and torque sums are already
     /// zero (the first half kick clears them); `drift = Some((dt / 2, dt))`: the first
     /// half kick and drift are done inside the pair loop, block by block
     /// ([`PairContext::run`]; only when the last kick found that no list build is due).
@@ -32,6 +32,7 @@ impl Simulation {
             dt: *dt,
             spring_dt: springs.dt(*dt),
             reach: search.reach,
+            book_losses: account,
         };
         if drift.is_none() {
             if !zeroed {
@@ -163,7 +164,7 @@ impl Simulation {
         // the drift runs block by block inside the pair loop, on particles still in the
         // caches (the same operations on the same numbers).
         if self.next_far.take() == Some(false) {
-            let idle = self.pair_forces(true, true, Some((half, dt)), Springs::Advance);
+            let idle = self.pair_forces(self.scene.run.track_dissipation, true, Some((half, dt)), Springs::Advance);
             let t3 = Instant::now();
             self.timings.pairs += (t3 - t0).as_secs_f64();
             self.timings.pair_idle += idle;
@@ -213,7 +214,7 @@ impl Simulation {
             self.rebuild(None)?;
         }
         let t2 = Instant::now();
-        let idle = self.pair_forces(true, true, None, Springs::Advance);
+        let idle = self.pair_forces(self.scene.run.track_dissipation, true, None, Springs::Advance);
         let t3 = Instant::now();
         let tm = &mut self.timings;
         tm.kick_drift += (t1 - t0).as_secs_f64();

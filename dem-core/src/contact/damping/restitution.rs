@@ -64,7 +64,7 @@ impl LaneEffect for RestitutionDamping {
         let c = self.prefactor * (load.normal_stiffness * k.m_eff).sqrt();
         let fd = -c * k.v_n_pred;
         let f = if self.limit_force && load.normal_elastic + fd < 0.0 { -load.normal_elastic } else { fd };
-        let loss = load.damping_loss - f * k.v_n_pred * k.dt;
+        let loss = if mode.accounts { load.damping_loss - f * k.v_n_pred * k.dt } else { load.damping_loss };
         let write = load.active || !mode.held_apart;
         load.normal_damping = if write { f } else { load.normal_damping };
         load.damping_loss = if write { loss } else { load.damping_loss };

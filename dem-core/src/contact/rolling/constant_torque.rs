@@ -46,7 +46,7 @@ impl LaneEffect for ConstantTorqueRolling {
 
     /// The torque on an active contact (none without rolling).
     #[inline(always)]
-    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, _mode: LaneMode) {
+    fn lane(&self, k: &ContactKinematics, _state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, mode: LaneMode) {
         let (n, o) = (&k.normal, &k.omega_rel);
         let on = n.x * o.x + n.y * o.y + n.z * o.z;
         let (wx, wy, wz) = (o.x - n.x * on, o.y - n.y * on, o.z - n.z * on);
@@ -56,7 +56,7 @@ impl LaneEffect for ConstantTorqueRolling {
         let f = m / wn;
         let t = &load.rolling_torque;
         let torque = Vec3::new(t.x - wx * f, t.y - wy * f, t.z - wz * f);
-        let loss = load.friction_loss + m * wn * k.dt;
+        let loss = if mode.accounts { load.friction_loss + m * wn * k.dt } else { load.friction_loss };
         let spins = wn != 0.0;
         load.rolling_torque = if spins { torque } else { load.rolling_torque };
         load.friction_loss = if spins { loss } else { load.friction_loss };

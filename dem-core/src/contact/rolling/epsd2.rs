@@ -79,18 +79,18 @@ impl LaneEffect for Epsd2Rolling {
         // reciprocals from one division (the batch kernel is bound by its divider).
         let kr_before = stiffness_before * r_eff * r_eff;
         let kr_before = if kr_before > 0.0 { kr_before } else { kr };
-        let inv_both = if kr > 0.0 { 1.0 / (kr * kr_before) } else { 0.0 };
+        let inv_both = if mode.accounts && kr > 0.0 { 1.0 / (kr * kr_before) } else { 0.0 };
         let (inv_kr, inv_kr_before) = (kr_before * inv_both, kr * inv_both);
         let spring_before = 0.5 * old * inv_kr;
         // The spring keeps its torque while k_r follows the overlap, so its energy
         // 1/2 |M|^2 / k_r changes with no work done: booked, as in `mindlin.rs`.
         let mut friction_loss = load.friction_loss;
-        if old > 0.0 {
+        if mode.accounts && old > 0.0 {
             friction_loss += 0.5 * old * (inv_kr_before - inv_kr);
         }
         // Touching no more but held (cohesion at negative overlap): the spring loses its
         // stiffness, and the energy it held.
-        if mode.held_apart && old > 0.0 && kr == 0.0 && stiffness_before > 0.0 {
+        if mode.accounts && mode.held_apart && old > 0.0 && kr == 0.0 && stiffness_before > 0.0 {
             friction_loss += 0.5 * old / (stiffness_before * r_eff * r_eff);
         }
         let krdt = kr * k.spring_dt;
@@ -104,8 +104,10 @@ impl LaneEffect for Epsd2Rolling {
         // The work of the relative rolling (-M.w dt) that the spring does not keep is
         // lost to rolling friction: while mobilised, and the 1/2 k_r |w dt|^2 the
         // explicit update gives away each step below the cap (as in `mindlin.rs`).
-        let spring_after = 0.5 * (mx * mx + my * my + mz * mz) * inv_kr;
-        friction_loss += spring_before - (mx * px + my * py + mz * pz) * k.dt - spring_after;
+        if mode.accounts {
+            let spring_after = 0.5 * (mx * mx + my * my + mz * mz) * inv_kr;
+            friction_loss += spring_before - (mx * px + my * py + mz * pz) * k.dt - spring_after;
+        }
         *state = [mx, my, mz];
         let t = &load.rolling_torque;
         load.rolling_torque = Vec3::new(t.x + mx, t.y + my, t.z + mz);

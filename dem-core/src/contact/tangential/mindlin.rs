@@ -84,8 +84,8 @@ impl LaneEffect for MindlinTangential {
     fn lane(&self, k: &ContactKinematics, state: &mut [f64; LANE_SLOTS], load: &mut LaneLoad, mode: LaneMode) {
         let [ox, oy, oz] = *state;
         let old = ox * ox + oy * oy + oz * oz;
-        // The stiffness at the overlap of the last step.
-        let stiffness_before = self.stiffness(k.r_eff, k.overlap + k.v_n * k.dt);
+        // The stiffness at the overlap of the last step (only the accounting reads it).
+        let stiffness_before = if mode.accounts { self.stiffness(k.r_eff, k.overlap + k.v_n * k.dt) } else { 0.0 };
         // Keep the history in the current tangent plane, preserving its length.
         let (sx, sy, sz) = in_tangent_plane(ox, oy, oz, &k.normal);
         let stiffness = self.stiffness(k.r_eff, k.overlap);
@@ -95,7 +95,7 @@ impl LaneEffect for MindlinTangential {
         // 1/2 (S_t,old - S_t) |delta_t|^2 with the overlap of the last step, is booked here
         // so the budget balances (negative while loading).
         let mut friction_loss = load.friction_loss;
-        if old > 0.0 {
+        if mode.accounts && old > 0.0 {
             friction_loss += 0.5 * (stiffness_before - stiffness) * old;
         }
         let (v, vp) = (&k.v_t, &k.v_t_pred);
@@ -122,14 +122,16 @@ impl LaneEffect for MindlinTangential {
         let vp2 = vp.x * vp.x + vp.y * vp.y + vp.z * vp.z;
         let dashpot = if sliding { 0.0 } else { damping * vp2 * k.dt };
         let mut damping_loss = load.damping_loss;
-        if !sliding {
+        if mode.accounts && !sliding {
             damping_loss += damping * vp2 * k.dt;
         }
         // What the relative motion put in (-F.v dt) and the spring did not keep is lost:
         // to sliding friction, to the dashpot (booked above) and, while sticking, the
         // 1/2 S_t |v_t dt|^2 the explicit spring update gives away each step.
-        let spring_after = 0.5 * stiffness * (sx * sx + sy * sy + sz * sz);
-        friction_loss += spring_before - (fx * vp.x + fy * vp.y + fz * vp.z) * k.dt - spring_after - dashpot;
+        if mode.accounts {
+            let spring_after = 0.5 * stiffness * (sx * sx + sy * sy + sz * sz);
+            friction_loss += spring_before - (fx * vp.x + fy * vp.y + fz * vp.z) * k.dt - spring_after - dashpot;
+        }
         *state = [sx, sy, sz];
         load.tangential_stiffness_before = stiffness_before;
         load.tangential_stiffness = stiffness;
