@@ -11,20 +11,6 @@ use dem_geometry::Wall;
 use tests::geometry::*;
 use tests::*;
 
-/// A hash of every particle's position, velocity and spin.
-fn state_hash(sim: &Simulation) -> u64 {
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for k in 0..p.len() {
-        for v in [p.pos[k], p.vel[k], p.omega[k]] {
-            for c in 0..3 {
-                h = (h ^ v[c].to_bits()).wrapping_mul(0x100_0000_01b3);
-            }
-        }
-    }
-    h
-}
-
 /// The settled-bed scene (8 x 8 x 6 spheres settling onto a frozen floor, periodic
 /// sides) with JKR cohesion at `gamma` J/m^2 and EPSD2 rolling, on `threads` threads.
 fn cohesive_bed(gamma: f64, threads: usize, tracked: bool) -> Simulation {

@@ -70,15 +70,7 @@ fn run(pass: Pass, threads: usize, jkr: bool, steps: u64) -> (u64, [f64; 3], Vec
 }
 
 fn state(sim: &Simulation) -> (u64, [f64; 3], Vec3) {
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf29ce484222325;
-    for k in 0..p.len() {
-        for v in [p.pos[k], p.vel[k], p.omega[k]] {
-            for c in 0..3 {
-                h = (h ^ v[c].to_bits()).wrapping_mul(0x100000001b3);
-            }
-        }
-    }
+    let h = tests::state_hash(sim);
     let e = sim.energy();
     let load = Vec3::new(
         sim.observe("wall.tube.force_x").unwrap(),

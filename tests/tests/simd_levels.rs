@@ -18,16 +18,7 @@ fn bed_hash(periodic: bool) -> u64 {
     let mut sim = Simulation::from_scene(&scene, &EffectRegistry::with_core()).unwrap();
     sim.run_steps(2500).unwrap();
     assert!(sim.contact_count() > 500, "the bed is in contact ({} contacts)", sim.contact_count());
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for k in 0..p.len() {
-        for v in [p.pos[k], p.vel[k], p.omega[k]] {
-            for c in 0..3 {
-                h = (h ^ v[c].to_bits()).wrapping_mul(0x100_0000_01b3);
-            }
-        }
-    }
-    h
+    tests::state_hash(&sim)
 }
 
 #[test]
