@@ -32,8 +32,9 @@ pub struct EnergyBudget {
     #[serde(default)]
     pub removed: f64,
     /// The run does not book what particle contacts dissipate (`[run]
-    /// track_dissipation = false`): `dissipated_damping` and `dissipated_friction` stay
-    /// zero and `total()` is not conserved.
+    /// track_dissipation = false`): nothing is added to `dissipated_damping` and
+    /// `dissipated_friction` (zero for a run untracked from its start), and `total()` is
+    /// not conserved.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub dissipation_untracked: bool,
 }
