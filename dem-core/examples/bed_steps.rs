@@ -13,7 +13,7 @@ fn main() {
     let cache = std::env::temp_dir().join("dem_bed_27_28_30000.json");
     sim.restore_checkpoint(&cache).expect("run the settled_bed example first");
     sim.set_dt(2e-6).unwrap();
-    sim.set_dissipation_tracking(std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0"));
+    sim.set_dissipation_tracking(dem_core::bench_scenes::dissipation_tracked_from_env());
     sim.run_steps(steps).unwrap();
     sim.reset_timings();
     sim.run_steps(steps).unwrap();

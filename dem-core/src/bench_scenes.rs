@@ -189,6 +189,17 @@ pub fn time_steps(sim: &mut crate::Simulation, steps: u64, chunk: u64) -> Result
     Ok((chunks[0], chunks[chunks.len() / 2]))
 }
 
+/// Whether a benchmark books the contacts' dissipation: unless `DEM_TRACK_DISSIPATION=0`
+/// ([`RunSettings::track_dissipation`](crate::scene::RunSettings::track_dissipation)).
+///
+/// ```
+/// let set = std::env::var("DEM_TRACK_DISSIPATION").ok();
+/// assert_eq!(dem_core::bench_scenes::dissipation_tracked_from_env(), set.as_deref() != Some("0"));
+/// ```
+pub fn dissipation_tracked_from_env() -> bool {
+    std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0")
+}
+
 /// The machine a benchmark figure was measured on, printed beside every figure: the
 /// CPU's model name (from `/proc/cpuinfo` where there is one), the logical cores this
 /// process may use, and the instruction set the contact kernel runs on (AVX-512, AVX2

@@ -19,7 +19,7 @@ fn main() {
     let (nx, nz) = (arg(4, 27) as u32, arg(5, 28) as u32);
     let cache = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench-cache");
     let mut sim = dem_geometry::bench::liggghts_bed_settled_sized(&cache, nx, nz, threads);
-    let tracked = std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0");
+    let tracked = dem_core::bench_scenes::dissipation_tracked_from_env();
     sim.set_dissipation_tracking(tracked);
     sim.run_steps(warm).expect("warm-up");
     let clock = std::time::Instant::now();

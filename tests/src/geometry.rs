@@ -1,9 +1,9 @@
 //! Helpers for the wall tests (`tests/tests/geometry_*.rs`): materials of the wall
 //! benchmarks, a simulation with walls, and a recorder of sphere-floor impacts.
 
-use crate::analytic::Mat;
+use crate::analytic::{GLASS, Mat};
 use crate::scenes::{SceneBuilder, simulation, state_of};
-use dem_core::{EffectRegistry, Simulation, Vec3};
+use dem_core::{EffectRegistry, LawSpec, Simulation, Vec3};
 use dem_geometry::{Wall, Walls, WallsHandle};
 
 /// Aluminium alloy of Chung & Ooi Test 2 (E = 70 GPa, nu = 0.30, rho = 2699; reference 5).
@@ -24,6 +24,25 @@ pub fn wall_sim(b: SceneBuilder, walls: Vec<Wall>) -> (Simulation, WallsHandle) 
     let w = Walls::new(walls, &sim, &EffectRegistry::with_core()).unwrap_or_else(|e| panic!("walls must build: {e}"));
     let h = w.handle();
     sim.add_provider(Box::new(w)).unwrap_or_else(|e| panic!("walls must fit the time step: {e}"));
+    (sim, h)
+}
+
+/// A glass bead (R = 1 mm) hitting a rigid Q235 plane (`floor`, z = 0) at 0.5 m/s, 45
+/// degrees from the normal, spinning at 300 rad/s about x (e = 0.5, mu = 0.5,
+/// mu_r = 0.05, EPSD2): its contact slides and its rolling spring loads.
+pub fn oblique_wall_impact(dt: f64) -> (Simulation, WallsHandle) {
+    let (r, v, a) = (1e-3, 0.5, 45f64.to_radians());
+    let b = SceneBuilder::new()
+        .material(&GLASS)
+        .material(&Q235)
+        .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.05)
+        .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
+        .law(LawSpec::with_rolling("epsd2"))
+        .dt(dt)
+        .max_velocity(2.0)
+        .sphere("glass", r, [0.0, 0.0, r + 1e-6], [v * a.sin(), 0.0, -v * a.cos()]);
+    let (mut sim, h) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
+    sim.set_angular_velocity(0, Vec3::new(300.0, 0.0, 0.0)).unwrap();
     (sim, h)
 }
 

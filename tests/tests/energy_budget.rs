@@ -79,18 +79,7 @@ fn damped_sliding_wall_impact_balances_to_second_order() {
     let errors: Vec<f64> = [1e-7, 5e-8, 2.5e-8]
         .iter()
         .map(|&dt| {
-            let (r, v, a) = (1e-3, 0.5, 45f64.to_radians());
-            let b = SceneBuilder::new()
-                .material(&GLASS)
-                .material(&Q235)
-                .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.05)
-                .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
-                .law(LawSpec::with_rolling("epsd2"))
-                .dt(dt)
-                .max_velocity(2.0)
-                .sphere("glass", r, [0.0, 0.0, r + 1e-6], [v * a.sin(), 0.0, -v * a.cos()]);
-            let (mut sim, h) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
-            sim.set_angular_velocity(0, Vec3::new(300.0, 0.0, 0.0)).unwrap();
+            let (mut sim, h) = oblique_wall_impact(dt);
             let (err, _) = budget_error(&mut sim, 2e-5);
             assert_eq!(h.load("floor").unwrap().contacts, 0, "the bead left the floor");
             assert!(sim.energy().provider_dissipated > 0.0, "the bead hit the floor");

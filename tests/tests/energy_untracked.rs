@@ -6,8 +6,7 @@
 
 use dem_core::contact::EffectSpec;
 use dem_core::model::{Model, ModelRegistry};
-use dem_core::{EffectRegistry, LawSpec, Scene, Simulation, Vec3};
-use dem_geometry::Wall;
+use dem_core::{EffectRegistry, Scene, Simulation};
 use tests::geometry::*;
 use tests::*;
 
@@ -52,19 +51,8 @@ fn walls_book_their_losses_in_an_untracked_run() {
     // spinning (e = 0.5, mu = 0.5, mu_r = 0.05, EPSD2): tracked or not, the same
     // trajectory and the same dissipation booked by the wall.
     let run = |tracked: bool| {
-        let (r, v, a) = (1e-3, 0.5, 45f64.to_radians());
-        let b = SceneBuilder::new()
-            .material(&GLASS)
-            .material(&Q235)
-            .interaction(GLASS.name, Q235.name, 0.5, 0.5, 0.05)
-            .interaction(GLASS.name, GLASS.name, 0.5, 0.5, 0.05)
-            .law(LawSpec::with_rolling("epsd2"))
-            .dt(1e-7)
-            .max_velocity(2.0)
-            .sphere("glass", r, [0.0, 0.0, r + 1e-6], [v * a.sin(), 0.0, -v * a.cos()]);
-        let (mut sim, _) = wall_sim(b, vec![Wall::plane("floor", "q235", [0.0; 3], [0.0, 0.0, 1.0]).rigid()]);
+        let (mut sim, _) = oblique_wall_impact(1e-7);
         sim.set_dissipation_tracking(tracked);
-        sim.set_angular_velocity(0, Vec3::new(300.0, 0.0, 0.0)).unwrap();
         sim.run_steps(200).unwrap();
         (state_hash(&sim), sim.energy())
     };

@@ -55,6 +55,12 @@
 //! assert!(batch.active[0] && load.active);
 //! assert_eq!(batch.tangential(0), load.tangential);
 //! assert_eq!(batch.state_out[3][0], state[3]);
+//! // Without booking the losses (`book_losses`): the same force, nothing booked.
+//! let mut unbooked = batch.clone();
+//! unbooked.book_losses(false);
+//! unbooked.evaluate(kernel, 1e-7);
+//! assert!(batch.damping_loss[0] > 0.0 && unbooked.damping_loss[0] == 0.0);
+//! assert_eq!([0, 1, 2].map(|c| unbooked.force[c][0]), [0, 1, 2].map(|c| batch.force[c][0]));
 //! ```
 
 use super::lane::LANE_SLOTS;
@@ -739,14 +745,7 @@ impl ContactBatch {
     /// skips what only they need (a quarter of the core law's operations, a square root
     /// and a division a lane); forces, torques and histories are the same bits either way.
     /// Particle-wall lanes ([`evaluate_walls`](Self::evaluate_walls)) always book them.
-    ///
-    /// ```
-    /// use dem_core::contact::batch::{BatchRolling, ContactBatch};
-    /// let mut b = ContactBatch::default();
-    /// b.book_losses(false);
-    /// b.evaluate(BatchRolling::Epsd2, 1e-6);
-    /// assert!(b.damping_loss.iter().chain(&b.friction_loss).all(|&x| x == 0.0));
-    /// ```
+    /// The module's example evaluates a contact both ways.
     #[inline(always)]
     pub fn book_losses(&mut self, yes: bool) {
         self.skip_losses = !yes;
