@@ -189,6 +189,31 @@ pub fn time_steps(sim: &mut crate::Simulation, steps: u64, chunk: u64) -> Result
     Ok((chunks[0], chunks[chunks.len() / 2]))
 }
 
+/// An FNV-1a hash of every particle's position, velocity and spin bits, in storage
+/// order: equal hashes mean bit-identical trajectories (the benchmarks print it, so
+/// that two builds' runs show whether a change kept the bits).
+///
+/// ```
+/// use dem_core::{EffectRegistry, Simulation, bench_scenes::{settled_bed, state_hash}};
+/// let build = || Simulation::from_scene(&settled_bed(2, 2, 1e-5), &EffectRegistry::with_core()).unwrap();
+/// let (mut a, b) = (build(), build());
+/// assert_eq!(state_hash(&a), state_hash(&b));
+/// a.run_steps(1).unwrap();
+/// assert_ne!(state_hash(&a), state_hash(&b));
+/// ```
+pub fn state_hash(sim: &crate::Simulation) -> u64 {
+    let p = sim.particles();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for k in 0..p.len() {
+        for v in [p.pos[k], p.vel[k], p.omega[k]] {
+            for c in 0..3 {
+                h = (h ^ v[c].to_bits()).wrapping_mul(0x100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
 /// Whether a benchmark books the contacts' dissipation: unless `DEM_TRACK_DISSIPATION=0`
 /// ([`RunSettings::track_dissipation`](crate::scene::RunSettings::track_dissipation)).
 ///
@@ -198,6 +223,18 @@ pub fn time_steps(sim: &mut crate::Simulation, steps: u64, chunk: u64) -> Result
 /// ```
 pub fn dissipation_tracked_from_env() -> bool {
     std::env::var("DEM_TRACK_DISSIPATION").map_or(true, |v| v != "0")
+}
+
+/// Whether a benchmark takes the contacts' dashpots at predicted velocities: unless
+/// `DEM_PREDICT_VELOCITIES=0`
+/// ([`RunSettings::predict_velocities`](crate::scene::RunSettings::predict_velocities)).
+///
+/// ```
+/// let set = std::env::var("DEM_PREDICT_VELOCITIES").ok();
+/// assert_eq!(dem_core::bench_scenes::velocities_predicted_from_env(), set.as_deref() != Some("0"));
+/// ```
+pub fn velocities_predicted_from_env() -> bool {
+    std::env::var("DEM_PREDICT_VELOCITIES").map_or(true, |v| v != "0")
 }
 
 /// The machine a benchmark figure was measured on, printed beside every figure: the

@@ -22,6 +22,9 @@ pub(crate) struct Drift<'a> {
     pub inv_mass: &'a [f64],
     pub inv_inertia: &'a [f64],
     pub reference: &'a [Vec3],
+    /// Whether `vel_pred` and `omega_pred` get the velocities predicted at the force
+    /// time; otherwise the half-step ones ([`RunSettings::predict_velocities`](crate::scene::RunSettings::predict_velocities)).
+    pub predict: bool,
 }
 
 impl<'a> Drift<'a> {
@@ -51,8 +54,7 @@ impl<'a> Drift<'a> {
             vs[o] = v;
             xs[o] += v * dt;
             ws[o] = w;
-            vps[o] = v + dv;
-            wps[o] = w + dw;
+            (vps[o], wps[o]) = if self.predict { (v + dv, w + dw) } else { (v, w) };
             fs[o] = Vec3::zeros();
             ts[o] = Vec3::zeros();
         }

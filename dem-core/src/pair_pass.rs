@@ -46,6 +46,8 @@ pub(crate) struct Arrays {
     pub kind: *const u16,
     pub inv_mass: *const f64,
     pub inv_inertia: *const f64,
+    /// Whether the drifts predict the velocities at the force time ([`Drift::predict`]).
+    pub predict: bool,
 }
 
 // SAFETY: the pointers are only turned into slices by the methods below, whose callers
@@ -54,8 +56,9 @@ unsafe impl Sync for Arrays {}
 
 impl Arrays {
     /// The arrays of `p` (with the predicted velocities), which must all be as long as
-    /// `p.pos` and stay borrowed, untouched, for as long as the views live.
-    pub fn new(p: &mut crate::particles::Particles, vel_pred: &mut [Vec3], omega_pred: &mut [Vec3]) -> Self {
+    /// `p.pos` and stay borrowed, untouched, for as long as the views live; `predict`:
+    /// whether the drifts predict the velocities ([`Drift::predict`]).
+    pub fn new(p: &mut crate::particles::Particles, vel_pred: &mut [Vec3], omega_pred: &mut [Vec3], predict: bool) -> Self {
         let len = p.pos.len();
         let vecs = [p.vel.len(), p.omega.len(), vel_pred.len(), omega_pred.len(), p.force.len(), p.torque.len()];
         let others = [p.coordination.len(), p.radius.len(), p.kind.len(), p.inv_mass.len(), p.inv_inertia.len()];
@@ -74,6 +77,7 @@ impl Arrays {
             kind: p.kind.as_ptr(),
             inv_mass: p.inv_mass.as_ptr(),
             inv_inertia: p.inv_inertia.as_ptr(),
+            predict,
         }
     }
 
@@ -144,6 +148,7 @@ impl Arrays {
                 inv_mass: std::slice::from_raw_parts(self.inv_mass.add(lo), n),
                 inv_inertia: std::slice::from_raw_parts(self.inv_inertia.add(lo), n),
                 reference: &[],
+                predict: self.predict,
             }
             .drift(half, dt);
             std::slice::from_raw_parts_mut(self.coordination.add(lo), n).fill(0);
@@ -349,6 +354,10 @@ pub(crate) struct PairContext<'a> {
     pub reach: f64,
     /// Whether the batched pairs book their losses ([`ContactBatch::book_losses`]).
     pub book_losses: bool,
+    /// Whether the pairs take the velocity-dependent forces at the predicted velocities
+    /// ([`ContactBatch::predict_velocities`]); without, the predicted arrays hold the
+    /// half-step velocities, which the batched lanes then read from the velocities.
+    pub predicts: bool,
 }
 
 /// Pairs waiting in a batch.
@@ -735,16 +744,32 @@ impl PairContext<'_> {
         data: &mut PairData,
         sink: &mut Sink,
     ) -> (f64, f64) {
-        match (slots, self.periodic) {
-            (3, false) => self.pairs_batched::<3, false>(p, pairs, limit, data, sink),
-            (3, true) => self.pairs_batched::<3, true>(p, pairs, limit, data, sink),
-            (4, false) => self.pairs_batched::<4, false>(p, pairs, limit, data, sink),
-            (4, true) => self.pairs_batched::<4, true>(p, pairs, limit, data, sink),
-            (6, false) => self.pairs_batched::<6, false>(p, pairs, limit, data, sink),
-            (6, true) => self.pairs_batched::<6, true>(p, pairs, limit, data, sink),
-            (7, false) => self.pairs_batched::<7, false>(p, pairs, limit, data, sink),
-            (7, true) => self.pairs_batched::<7, true>(p, pairs, limit, data, sink),
+        match slots {
+            3 => self.pairs_batched_slots::<3>(p, pairs, limit, data, sink),
+            4 => self.pairs_batched_slots::<4>(p, pairs, limit, data, sink),
+            6 => self.pairs_batched_slots::<6>(p, pairs, limit, data, sink),
+            7 => self.pairs_batched_slots::<7>(p, pairs, limit, data, sink),
             _ => unreachable!("a batch lane holds 3, 4, 6 or 7 history slots, not {slots}"),
+        }
+    }
+
+    /// [`pairs_batched`](Self::pairs_batched) for a periodic list or not, with the
+    /// predicted velocities or not (each its own loop: a test per lane fill cost 4 %
+    /// of a step's instructions).
+    #[inline(always)]
+    fn pairs_batched_slots<const SLOTS: usize>(
+        &self,
+        p: &Bodies,
+        pairs: impl Iterator<Item = std::ops::Range<usize>>,
+        limit: usize,
+        data: &mut PairData,
+        sink: &mut Sink,
+    ) -> (f64, f64) {
+        match (self.periodic, self.predicts) {
+            (false, true) => self.pairs_batched::<SLOTS, false, true>(p, pairs, limit, data, sink),
+            (true, true) => self.pairs_batched::<SLOTS, true, true>(p, pairs, limit, data, sink),
+            (false, false) => self.pairs_batched::<SLOTS, false, false>(p, pairs, limit, data, sink),
+            (true, false) => self.pairs_batched::<SLOTS, true, false>(p, pairs, limit, data, sink),
         }
     }
 
@@ -755,9 +780,10 @@ impl PairContext<'_> {
     /// touching ones (each pair written to the next slot, the slot counter moving on only
     /// for contacts), the second queues the packed contacts into batches. A loop over
     /// rows (about 4 pairs each) with a branch per pair mispredicted about three times
-    /// per particle and step; this is 5 % faster on the settled bed.
+    /// per particle and step; this is 5 % faster on the settled bed. Without
+    /// `PREDICTED` the lanes get no predicted velocities ([`PairContext::predicts`]).
     #[inline(always)]
-    fn pairs_batched<const SLOTS: usize, const PERIODIC: bool>(
+    fn pairs_batched<const SLOTS: usize, const PERIODIC: bool, const PREDICTED: bool>(
         &self,
         p: &Bodies,
         pairs: impl Iterator<Item = std::ops::Range<usize>>,
@@ -878,9 +904,9 @@ impl PairContext<'_> {
                     // The rest is gathered eight lanes at a time when the batch is flushed.
                     pending.batch.set_delta(l, &d);
                 } else {
-                    let input = unsafe { sources.pair_input(i, j, d, reads_inertia) };
+                    let input = unsafe { sources.pair_input(i, j, d, reads_inertia, PREDICTED) };
                     let state = unsafe { &*(data.state.as_ptr().add(lk * SLOTS) as *const [f64; SLOTS]) };
-                    pending.batch.set_array(l, &input, state);
+                    pending.batch.set_array(l, &input, state, PREDICTED);
                 }
                 (pending.pair[l], pending.i[l], pending.j[l]) = (lk as u32, i as u32, j as u32);
                 // SAFETY: lk is a pair of this block's arrays (checked with the segment).
@@ -929,6 +955,7 @@ impl PairContext<'_> {
         }
         b.expect_sliding(std::mem::take(&mut pending.slid));
         b.book_losses(self.book_losses);
+        b.predict_velocities(self.predicts);
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         for l in 0..len {
             let (lk, i, j) = (pending.pair[l], pending.i[l] as usize + lo, pending.j[l] as usize + lo);
@@ -1130,6 +1157,7 @@ impl PairContext<'_> {
         let b = &mut pending.batch;
         b.expect_sliding(std::mem::take(&mut pending.slid));
         b.book_losses(self.book_losses);
+        b.predict_velocities(self.predicts);
         b.evaluate_springs(self.rolling, self.dt, self.spring_dt);
         let slots = self.rolling.slots();
         for l in 0..pending.len {

@@ -345,6 +345,16 @@ pub struct RunSettings {
     /// bonds still book theirs).
     #[serde(default = "yes", skip_serializing_if = "is_true")]
     pub track_dissipation: bool,
+    /// Evaluate the velocity-dependent contact forces (dashpots, the friction and
+    /// rolling work) at velocities predicted for the force time, v(t + dt/2) +
+    /// F(t) dt / 2m, rather than at the half-step velocity v(t + dt/2). Predicted,
+    /// the coefficient of restitution comes out second order in dt (HM-4: 8e-4 off at
+    /// 100 steps per contact, e = 0.1); at the half step, as LIGGGHTS evaluates it, first
+    /// order (2.4e-2). Off, the pair kernel reads and computes no predicted relative
+    /// velocity (with `track_dissipation` off too, the five-plane bed's step takes
+    /// 12-14 % less time on a Zen 1 EPYC).
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub predict_velocities: bool,
 }
 
 fn yes() -> bool {
@@ -374,6 +384,7 @@ impl Default for RunSettings {
             threads: 0,
             remove_outside_domain: false,
             track_dissipation: true,
+            predict_velocities: true,
         }
     }
 }

@@ -11,6 +11,8 @@
 //!
 //! `DEM_TRACK_DISSIPATION=0` runs without booking the contacts' dissipation, as the
 //! LIGGGHTS deck runs (it computes no energy budget); the default books it.
+//! `DEM_PREDICT_VELOCITIES=0` takes the dashpots at the half-step velocities, as
+//! LIGGGHTS does (the default predicts them for the force time).
 
 fn main() {
     dem_core::memory::return_freed_arrays_to_the_system();
@@ -21,7 +23,10 @@ fn main() {
     let mut sim = dem_geometry::bench::liggghts_bed_settled_sized(&cache, nx, nz, threads);
     let tracked = dem_core::bench_scenes::dissipation_tracked_from_env();
     sim.set_dissipation_tracking(tracked);
+    let predicted = dem_core::bench_scenes::velocities_predicted_from_env();
+    sim.set_velocity_prediction(predicted);
     sim.run_steps(warm).expect("warm-up");
+    sim.reset_timings();
     let clock = std::time::Instant::now();
     sim.run_steps(steps).expect("timed run");
     let seconds = clock.elapsed().as_secs_f64();
@@ -32,12 +37,26 @@ fn main() {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     let kb = |key: &str| status.lines().find(|l| l.starts_with(key)).and_then(|l| l.split_whitespace().nth(1)).unwrap_or("?").to_string();
     println!(
-        "dem-core: {threads} thread(s), {n} particles, {steps} steps in {seconds:.2} s: {:.3} million particle-steps/s ({:.1} ns per particle-step), {contacts:.2} contacts per particle, dissipation {}, RSS {} kB at the end, {} kB at the peak | {}",
+        "dem-core: {threads} thread(s), {n} particles, {steps} steps in {seconds:.2} s: {:.3} million particle-steps/s ({:.1} ns per particle-step), {contacts:.2} contacts per particle, dissipation {}, dashpots at {} velocities, RSS {} kB at the end, {} kB at the peak | {}",
         rate / 1e6,
         1e9 / rate,
         if tracked { "booked" } else { "not booked" },
+        if predicted { "predicted" } else { "half-step" },
         kb("VmRSS:"),
         kb("VmHWM:"),
         dem_core::bench_scenes::host()
+    );
+    // Where the timed block went, per particle-step of each part.
+    let t = sim.timings();
+    let ns = |s: f64| 1e9 * t.per_particle_step(s, n);
+    println!(
+        "  parts, ns per particle-step: pairs {:.1} (threads idle {:.1}), walls {:.1}, kick+check {:.1}, neighbour {:.1}, kick+drift {:.1}; state hash {:016x}",
+        ns(t.pairs),
+        ns(t.pair_idle),
+        ns(t.providers),
+        ns(t.kick_check),
+        ns(t.neighbour),
+        ns(t.kick_drift),
+        dem_core::bench_scenes::state_hash(&sim)
     );
 }

@@ -28,20 +28,7 @@ pub fn simulation(scene: &Scene) -> Simulation {
     Simulation::from_scene(scene, &EffectRegistry::with_core()).unwrap_or_else(|e| panic!("scene must build: {e}"))
 }
 
-/// An FNV-1a hash of every particle's position, velocity and spin bits, in storage
-/// order: equal hashes mean bit-identical trajectories.
-pub fn state_hash(sim: &Simulation) -> u64 {
-    let p = sim.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for k in 0..p.len() {
-        for v in [p.pos[k], p.vel[k], p.omega[k]] {
-            for c in 0..3 {
-                h = (h ^ v[c].to_bits()).wrapping_mul(0x100_0000_01b3);
-            }
-        }
-    }
-    h
-}
+pub use dem_core::bench_scenes::state_hash;
 
 /// Position, velocity and angular velocity of particle `id`.
 pub fn state_of(sim: &Simulation, id: u64) -> (Vec3, Vec3, Vec3) {

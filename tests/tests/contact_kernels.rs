@@ -408,13 +408,17 @@ fn scene_laws_use_the_fast_path() {
 /// The batch kernel against the per-pair pipeline: forces, torques, histories, losses,
 /// with the springs advancing over `spring_dt` (dt in a step, 0 at set-up), told to
 /// expect a sliding lane or not (`ContactBatch::expect_sliding`: its full pass alone,
-/// or the pass without the Coulomb branch first).
+/// or the pass without the Coulomb branch first). Without `predicted`, the batch takes
+/// the half-step velocities for the predicted ones (`ContactBatch::predict_velocities`),
+/// its predicted lanes holding other numbers, unread, and the pipeline gets no
+/// prediction (`ContactKinematics::between` alone, as the per-pair path then has it).
 fn check_batch_against_pipeline(
     law: &ContactLaw,
     inputs: &[(PairInput, [f64; 6])],
     dt: f64,
     spring_dt: f64,
     expect_sliding: bool,
+    predicted: bool,
 ) -> Result<(), TestCaseError> {
     let (params, rolling) = law.batch_params().expect("core laws batch");
     let mut batch = ContactBatch::default();
@@ -423,6 +427,7 @@ fn check_batch_against_pipeline(
         batch.set(l, input, &state[..law.state_len()]);
     }
     batch.expect_sliding(expect_sliding);
+    batch.predict_velocities(predicted);
     let unbooked = batch.clone();
     batch.evaluate_springs(rolling, dt, spring_dt);
     check_unbooked(unbooked, &batch, rolling, dt, spring_dt)?;
@@ -430,8 +435,10 @@ fn check_batch_against_pipeline(
         let d = p.delta;
         let (v_i, w_i, w_j) = (p.dv, p.w_i, p.w_j);
         let mut kin =
-            ContactKinematics::between(d, d.norm(), p.r_i, p.r_j, p.m_eff, 1.0 / p.inv_inertia_sum, &v_i, &Vec3::zeros(), &w_i, &w_j, dt)
-                .with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+            ContactKinematics::between(d, d.norm(), p.r_i, p.r_j, p.m_eff, 1.0 / p.inv_inertia_sum, &v_i, &Vec3::zeros(), &w_i, &w_j, dt);
+        if predicted {
+            kin = kin.with_prediction([&p.dv_pred, &Vec3::zeros(), &p.w_i_pred, &p.w_j_pred]);
+        }
         kin.spring_dt = spring_dt;
         let mut st = state[..law.state_len()].to_vec();
         let load = law.evaluate(&kin, &mut st);
@@ -509,9 +516,9 @@ fn core_variant(variant: usize) -> LawSpec {
 /// The batch kernel against the pipeline for core law variant `variant` ([`core_variant`]).
 fn check_variant(variant: usize, restitution: f64, mu: f64, mu_r: f64, inputs: &[(PairInput, [f64; 6])]) -> Result<(), TestCaseError> {
     let law = law(&core_variant(variant), &glass_pair(restitution, mu, mu_r));
-    for expect_sliding in [false, true] {
-        check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7, expect_sliding)?;
-        check_batch_against_pipeline(&law, inputs, 1e-7, 0.0, expect_sliding)?;
+    for (expect_sliding, predicted) in [(false, true), (true, true), (false, false), (true, false)] {
+        check_batch_against_pipeline(&law, inputs, 1e-7, 1e-7, expect_sliding, predicted)?;
+        check_batch_against_pipeline(&law, inputs, 1e-7, 0.0, expect_sliding, predicted)?;
     }
     Ok(())
 }

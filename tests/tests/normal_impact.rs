@@ -27,11 +27,13 @@ struct HeadOn {
     steps_per_contact: f64,
     /// A fixed time step instead of t_c / steps_per_contact.
     dt: Option<f64>,
+    /// Dashpots at predicted velocities (the default) or at the half-step ones.
+    predicted: bool,
 }
 
 impl HeadOn {
     fn equal(m: Mat, r: f64, v_rel: f64, restitution: f64) -> Self {
-        HeadOn { a: m, b: m, r0: r, r1: r, v_rel, restitution, limit_force: false, steps_per_contact: 300.0, dt: None }
+        HeadOn { a: m, b: m, r0: r, r1: r, v_rel, restitution, limit_force: false, steps_per_contact: 300.0, dt: None, predicted: true }
     }
 
     fn m_eff(&self) -> f64 {
@@ -78,6 +80,7 @@ impl HeadOn {
             .sphere(self.a.name, self.r0, [-(self.r0 + gap / 2.0), 0.0, 0.0], [v0, 0.0, 0.0])
             .sphere(self.b.name, self.r1, [self.r1 + gap / 2.0, 0.0, 0.0], [v1, 0.0, 0.0])
             .simulation();
+        sim.set_velocity_prediction(self.predicted);
         run_impact(&mut sim, (3.0 * t_c / dt) as u64 + 100)
     }
 }
@@ -227,6 +230,26 @@ fn hm4_restitution_exact_at_100_steps_per_contact() {
         }
     }
     assert!(worst < 1e-4, "HM-4: e_out = e_in within 1e-4 at 100 steps per contact, worst {worst:e}");
+}
+
+#[test]
+fn restitution_error_is_second_order_predicted_and_first_order_at_the_half_step() {
+    // HM-4 (reference 0 and 1.6): e_out = e_in. With the dashpot at the half-step
+    // velocity (LIGGGHTS, and dem-core before it predicted them) the error was first
+    // order in dt: 2.4e-2 at 100 steps per contact and 7.9e-3 at 300 for e = 0.1
+    // (measured then, commit 59b3716's notes); predicted, 8.0e-4 at 100 steps.
+    let error = |predicted: bool, steps: f64| {
+        let case = HeadOn { steps_per_contact: steps, predicted, ..HeadOn::equal(AL_OXIDE, 0.0025, 3.9, 0.1) };
+        rel_err(case.run().restitution(), 0.1)
+    };
+    let (half_100, half_300) = (error(false, 100.0), error(false, 300.0));
+    let (pred_100, pred_300) = (error(true, 100.0), error(true, 300.0));
+    eprintln!("e = 0.1: half step {half_100:.3e} (100 steps), {half_300:.3e} (300); predicted {pred_100:.3e}, {pred_300:.3e}");
+    assert!(rel_err(half_100, 2.4e-2) < 0.05, "half step, 100 steps per contact: 2.4e-2 off, got {half_100:e}");
+    assert!(rel_err(half_300, 7.9e-3) < 0.05, "half step, 300 steps per contact: 7.9e-3 off, got {half_300:e}");
+    assert!((2.8..3.2).contains(&(half_100 / half_300)), "first order: a third of the error at three times the steps");
+    assert!(rel_err(pred_100, 8.0e-4) < 0.05, "predicted, 100 steps per contact: 8.0e-4 off, got {pred_100:e}");
+    assert!(pred_300 < pred_100 / 6.0, "predicted: at least second order ({pred_100:e} -> {pred_300:e})");
 }
 
 #[test]

@@ -118,6 +118,7 @@ fn random_scene(seed: u64) -> Scene {
             allow_large_time_step: coin(0.5, r),
             threads: (r.next_u64() % 5) as usize,
             track_dissipation: coin(0.5, r),
+            predict_velocities: coin(0.5, r),
             remove_outside_domain: coin(0.5, r),
         },
         materials,

@@ -623,13 +623,14 @@ pub(crate) struct LaneSources<'a> {
 
 impl LaneSources<'_> {
     /// What a lane reads for the pair (i, j) at separation `delta`, with the effective
-    /// radius and mass of [`effective`], and 1/I_i + 1/I_j only with `reads_inertia`
-    /// (0 otherwise).
+    /// radius and mass of [`effective`], 1/I_i + 1/I_j only with `reads_inertia` (0
+    /// otherwise), and the predicted velocities only with `predicted` (0 otherwise: for
+    /// lanes that take the half-step ones, [`ContactBatch::predict_velocities`]).
     ///
     /// # Safety
     /// `i` and `j` are below the length of every array.
     #[inline(always)]
-    pub(crate) unsafe fn pair_input(&self, i: usize, j: usize, delta: Vec3, reads_inertia: bool) -> PairInput {
+    pub(crate) unsafe fn pair_input(&self, i: usize, j: usize, delta: Vec3, reads_inertia: bool, predicted: bool) -> PairInput {
         // SAFETY: the caller's contract.
         let at = |a: &[Vec3], x: usize| unsafe { *a.get_unchecked(x) };
         let at_f = |a: &[f64], x: usize| unsafe { *a.get_unchecked(x) };
@@ -645,9 +646,9 @@ impl LaneSources<'_> {
             dv: at(self.vel, i) - at(self.vel, j),
             w_i: at(self.omega, i),
             w_j: at(self.omega, j),
-            dv_pred: at(self.vel_pred, i) - at(self.vel_pred, j),
-            w_i_pred: at(self.omega_pred, i),
-            w_j_pred: at(self.omega_pred, j),
+            dv_pred: if predicted { at(self.vel_pred, i) - at(self.vel_pred, j) } else { Vec3::zeros() },
+            w_i_pred: if predicted { at(self.omega_pred, i) } else { Vec3::zeros() },
+            w_j_pred: if predicted { at(self.omega_pred, j) } else { Vec3::zeros() },
         }
     }
 
@@ -714,6 +715,9 @@ pub struct ContactBatch {
     sliding_expected: bool,
     /// Whether the pair kernel leaves the losses out ([`book_losses`](Self::book_losses)).
     skip_losses: bool,
+    /// Whether pair lanes take the half-step velocities for the predicted ones
+    /// ([`predict_velocities`](Self::predict_velocities)).
+    skip_prediction: bool,
     /// Particle-wall lanes only: each lane's distance from the surface to the centre
     /// (input, [`set_wall`](Self::set_wall)) [m] ...
     wall_distance: Lanes,
@@ -751,6 +755,19 @@ impl ContactBatch {
         self.skip_losses = !yes;
     }
 
+    /// Whether the next evaluations of pair lanes take the velocity-dependent forces
+    /// (dashpots, the friction and rolling work) at the lanes' predicted velocities (the
+    /// default) or at their half-step ones, which then stand in for the predicted lanes,
+    /// unread (so they need not be set). Without booked losses the kernel then computes
+    /// one relative velocity a lane instead of two. Particle-wall lanes always read
+    /// their predicted lanes.
+    /// ([`RunSettings::predict_velocities`](crate::scene::RunSettings::predict_velocities)
+    /// tells what either choice costs in accuracy.)
+    #[inline(always)]
+    pub fn predict_velocities(&mut self, yes: bool) {
+        self.skip_prediction = !yes;
+    }
+
     /// Sets the law constants of lane `l` (they stay until set again).
     #[inline(always)]
     pub fn set_params(&mut self, l: usize, q: &BatchParams) {
@@ -785,10 +802,12 @@ impl ContactBatch {
     }
 
     /// [`set`](Self::set) with a history of a length known at compile time (the pair
-    /// loop's fast path: no length checks per slot).
+    /// loop's fast path: no length checks per slot); without `predicted`, the predicted
+    /// velocities are left as they were (lanes that take the half-step ones).
     #[inline(always)]
-    pub(crate) fn set_array<const S: usize>(&mut self, l: usize, p: &PairInput, state: &[f64; S]) {
-        self.set_pair(l, p);
+    pub(crate) fn set_array<const S: usize>(&mut self, l: usize, p: &PairInput, state: &[f64; S], predicted: bool) {
+        self.set_delta(l, &p.delta);
+        self.set_bodies_of(l, p, predicted);
         for (c, &v) in state.iter().enumerate().take(STATE_SLOTS) {
             self.state[c][l] = v;
         }
@@ -803,13 +822,21 @@ impl ContactBatch {
     /// [`set_pair`](Self::set_pair) but for the separation.
     #[inline(always)]
     fn set_bodies(&mut self, l: usize, p: &PairInput) {
+        self.set_bodies_of(l, p, true);
+    }
+
+    /// [`set_bodies`](Self::set_bodies), the predicted velocities only with `predicted`.
+    #[inline(always)]
+    fn set_bodies_of(&mut self, l: usize, p: &PairInput, predicted: bool) {
         for c in 0..3 {
             self.dv[c][l] = p.dv[c];
             self.w_i[c][l] = p.w_i[c];
             self.w_j[c][l] = p.w_j[c];
-            self.dv_pred[c][l] = p.dv_pred[c];
-            self.w_i_pred[c][l] = p.w_i_pred[c];
-            self.w_j_pred[c][l] = p.w_j_pred[c];
+            if predicted {
+                self.dv_pred[c][l] = p.dv_pred[c];
+                self.w_i_pred[c][l] = p.w_i_pred[c];
+                self.w_j_pred[c][l] = p.w_j_pred[c];
+            }
         }
         self.r_i[l] = p.r_i;
         self.r_j[l] = p.r_j;
@@ -859,7 +886,7 @@ impl ContactBatch {
         for l in 0..LANES {
             let (i, j, k) = (i[l] as usize, j[l] as usize, pair[l] as usize);
             // SAFETY: the caller's contract.
-            let input = unsafe { src.pair_input(i, j, Vec3::zeros(), reads_inertia) };
+            let input = unsafe { src.pair_input(i, j, Vec3::zeros(), reads_inertia, true) };
             self.set_bodies(l, &input);
             for c in 0..S.min(STATE_SLOTS) {
                 // SAFETY: the caller's contract.
@@ -967,7 +994,11 @@ impl ContactBatch {
     /// `with_prediction`, the same operations in the same order).
     #[inline(always)]
     fn kinematics(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
-        self.kinematics_of::<false>(l, dt, spring_dt)
+        if self.skip_prediction {
+            self.kinematics_of::<false, false>(l, dt, spring_dt)
+        } else {
+            self.kinematics_of::<false, true>(l, dt, spring_dt)
+        }
     }
 
     /// [`kinematics`](Self::kinematics), or with `WALL` those of
@@ -976,7 +1007,10 @@ impl ContactBatch {
     /// the wall's spin left out of the half-step velocity (as `against_wall` has it) and
     /// taken with its lever arm 0 into the predicted one (as `with_prediction` does).
     #[inline(always)]
-    fn kinematics_of<const WALL: bool>(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
+    ///
+    /// Without `PREDICTS` (pair lanes only), the half-step velocities stand in for the
+    /// predicted ones: the same bits as predicted lanes that hold them.
+    fn kinematics_of<const WALL: bool, const PREDICTS: bool>(&self, l: usize, dt: f64, spring_dt: f64) -> ContactKinematics {
         let (dx, dy, dz) = (self.delta[0][l], self.delta[1][l], self.delta[2][l]);
         let dist = if WALL { self.wall_distance[l] } else { (dx * dx + dy * dy + dz * dz).sqrt() };
         let (r_i, r_j) = (self.r_i[l], self.r_j[l]);
@@ -994,8 +1028,9 @@ impl ContactBatch {
             (vn, Vec3::new(vx - nx * vn, vy - ny * vn, vz - nz * vn))
         };
         let (v_n, v_t) = rel(&self.dv, &self.w_i, &self.w_j, !WALL);
-        let (v_n_pred, v_t_pred) = rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred, true);
+        let (v_n_pred, v_t_pred) = if PREDICTS { rel(&self.dv_pred, &self.w_i_pred, &self.w_j_pred, true) } else { (v_n, v_t) };
         let diff = |a: &Lanes3, b: &Lanes3| Vec3::new(a[0][l] - b[0][l], a[1][l] - b[1][l], a[2][l] - b[2][l]);
+        let omega_rel = diff(&self.w_i, &self.w_j);
         ContactKinematics {
             normal: Vec3::new(nx, ny, nz),
             overlap,
@@ -1007,10 +1042,10 @@ impl ContactBatch {
             lever_j,
             v_n,
             v_t,
-            omega_rel: diff(&self.w_i, &self.w_j),
+            omega_rel,
             v_n_pred,
             v_t_pred,
-            omega_rel_pred: diff(&self.w_i_pred, &self.w_j_pred),
+            omega_rel_pred: if PREDICTS { diff(&self.w_i_pred, &self.w_j_pred) } else { omega_rel },
             dt,
             spring_dt,
         }
@@ -1034,9 +1069,13 @@ impl ContactBatch {
     ///
     /// `COHESIVE`: whether the cohesion stage is evaluated ([`cohesion_acts`](Self::cohesion_acts)).
     #[inline(always)]
-    fn run<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(&mut self, dt: f64, spring_dt: f64) {
-        if self.sliding_expected || self.lanes::<S, false, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt) {
-            self.lanes::<S, true, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
+    fn run<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
+        &mut self,
+        dt: f64,
+        spring_dt: f64,
+    ) {
+        if self.sliding_expected || self.lanes::<S, false, WALL, COHESIVE, ACCOUNTS, PREDICTS>(dt, spring_dt) {
+            self.lanes::<S, true, WALL, COHESIVE, ACCOUNTS, PREDICTS>(dt, spring_dt);
         }
     }
 
@@ -1044,7 +1083,7 @@ impl ContactBatch {
     /// order; `COULOMB`: whether the Coulomb branch is evaluated
     /// ([`LaneMode::coulomb`]). Returns whether any lane slides.
     #[inline(always)]
-    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+    fn lanes<S: Stages, const COULOMB: bool, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
         &mut self,
         dt: f64,
         spring_dt: f64,
@@ -1061,7 +1100,7 @@ impl ContactBatch {
         );
         let mut any_sliding = false;
         for l in 0..LANES {
-            let k = self.kinematics_of::<WALL>(l, dt, spring_dt);
+            let k = self.kinematics_of::<WALL, PREDICTS>(l, dt, spring_dt);
             let mut load = LaneLoad::default();
             let mut normal = self.history::<LANE_SLOTS>(n0, ns, l);
             S::Normal::from_lane_params(&self.param(NORMAL, l)).lane(&k, &mut normal, &mut load, mode);
@@ -1142,13 +1181,21 @@ fn released<S: Stages>(b: &ContactBatch, l: usize, dt: f64) -> f64 {
 /// The kernel of stages `S` on the widest SIMD the CPU has.
 fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
     b.prepare::<S::Cohesion>(offsets::<S>()[2]);
-    // Particle-wall lanes always book their losses (the walls' pass is a small part of
-    // a step), so only the pair kernel has a form without them.
-    match (b.cohesion_acts::<S>(), WALL || !b.skip_losses) {
-        (true, true) => evaluate::<S, WALL, true, true>(b, dt, spring_dt),
-        (false, true) => evaluate::<S, WALL, false, true>(b, dt, spring_dt),
-        (true, false) => evaluate::<S, false, true, false>(b, dt, spring_dt),
-        (false, false) => evaluate::<S, false, false, false>(b, dt, spring_dt),
+    // Particle-wall lanes always book their losses and read their predicted lanes (the
+    // walls' pass is a small part of a step), so only the pair kernel has forms
+    // without them; booking pair lanes without a prediction get the half-step lanes
+    // copied into the predicted ones (the same bits as the form without, one form fewer).
+    let (accounts, predicts) = (WALL || !b.skip_losses, WALL || !b.skip_prediction);
+    if accounts && !predicts {
+        (b.dv_pred, b.w_i_pred, b.w_j_pred) = (b.dv, b.w_i, b.w_j);
+    }
+    match (b.cohesion_acts::<S>(), accounts, predicts) {
+        (true, true, _) => evaluate::<S, WALL, true, true, true>(b, dt, spring_dt),
+        (false, true, _) => evaluate::<S, WALL, false, true, true>(b, dt, spring_dt),
+        (true, false, true) => evaluate::<S, false, true, false, true>(b, dt, spring_dt),
+        (false, false, true) => evaluate::<S, false, false, false, true>(b, dt, spring_dt),
+        (true, false, false) => evaluate::<S, false, true, false, false>(b, dt, spring_dt),
+        (false, false, false) => evaluate::<S, false, false, false, false>(b, dt, spring_dt),
     }
 }
 
@@ -1157,25 +1204,29 @@ fn dispatch<S: Stages, const WALL: bool>(b: &mut ContactBatch, dt: f64, spring_d
 /// vectorises each: with both kernels of a law inlined into one function, one of them
 /// came out scalar.
 #[inline(always)]
-fn evaluate<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(b: &mut ContactBatch, dt: f64, spring_dt: f64) {
-    #[cfg(target_arch = "x86_64")]
-    match simd::level() {
-        // SAFETY: the CPU supports the instruction set (checked at run time).
-        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt) },
-        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt) },
-        simd::Level::Portable => {}
-    }
-    evaluate_portable::<S, WALL, COHESIVE, ACCOUNTS>(b, dt, spring_dt);
-}
-
-/// [`evaluate`] without a target feature.
-#[inline(never)]
-fn evaluate_portable<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+fn evaluate<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
     b: &mut ContactBatch,
     dt: f64,
     spring_dt: f64,
 ) {
-    b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
+    #[cfg(target_arch = "x86_64")]
+    match simd::level() {
+        // SAFETY: the CPU supports the instruction set (checked at run time).
+        simd::Level::Avx512 => return unsafe { simd::evaluate_avx512::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(b, dt, spring_dt) },
+        simd::Level::Avx2 => return unsafe { simd::evaluate_avx2::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(b, dt, spring_dt) },
+        simd::Level::Portable => {}
+    }
+    evaluate_portable::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(b, dt, spring_dt);
+}
+
+/// [`evaluate`] without a target feature.
+#[inline(never)]
+fn evaluate_portable<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
+    b: &mut ContactBatch,
+    dt: f64,
+    spring_dt: f64,
+) {
+    b.run::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(dt, spring_dt);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1229,21 +1280,21 @@ mod simd {
     // so every level gives bit-identical results.
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+    pub(super) unsafe fn evaluate_avx2<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
         b: &mut ContactBatch,
         dt: f64,
         spring_dt: f64,
     ) {
-        b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
+        b.run::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(dt, spring_dt);
     }
 
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool>(
+    pub(super) unsafe fn evaluate_avx512<S: Stages, const WALL: bool, const COHESIVE: bool, const ACCOUNTS: bool, const PREDICTS: bool>(
         b: &mut ContactBatch,
         dt: f64,
         spring_dt: f64,
     ) {
-        b.run::<S, WALL, COHESIVE, ACCOUNTS>(dt, spring_dt);
+        b.run::<S, WALL, COHESIVE, ACCOUNTS, PREDICTS>(dt, spring_dt);
     }
 
     /// [`ContactBatch::gather`] by AVX-512 gathers: the same loads and the same
@@ -1379,7 +1430,7 @@ mod tests {
                 let history: &[f64; S] = state[p * S..p * S + S].try_into().unwrap();
                 set.set_params(l, &params);
                 gathered.set_params(l, &params);
-                set.set_array(l, &input, history);
+                set.set_array(l, &input, history, true);
                 gathered.set_delta(l, &delta);
             }
             assert!(!kernel.reads_inertia(), "epsd2 reads no inertia, so the sum is 0 on both sides");

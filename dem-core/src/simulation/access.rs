@@ -60,6 +60,26 @@ impl Simulation {
         self.scene.run.track_dissipation = yes;
     }
 
+    /// Whether the velocity-dependent contact forces are taken at velocities predicted
+    /// for the force time (the default) or at the half-step velocities, as LIGGGHTS
+    /// takes them ([`RunSettings::predict_velocities`](crate::scene::RunSettings::predict_velocities)):
+    /// second or first order in dt, and off, a step skips the second relative velocity
+    /// of every contact. From the next step on; the setting is part of the scene.
+    ///
+    /// ```
+    /// use dem_core::{EffectRegistry, Simulation, bench_scenes::{settled_bed, state_hash}};
+    /// let build = || Simulation::from_scene(&settled_bed(3, 2, 1e-5), &EffectRegistry::with_core()).unwrap();
+    /// let (mut predicted, mut half_step) = (build(), build());
+    /// half_step.set_velocity_prediction(false);
+    /// predicted.run_steps(1500).unwrap();
+    /// half_step.run_steps(1500).unwrap();
+    /// assert_ne!(state_hash(&predicted), state_hash(&half_step), "dashpots at other velocities");
+    /// assert!(!half_step.scene().run.predict_velocities);
+    /// ```
+    pub fn set_velocity_prediction(&mut self, yes: bool) {
+        self.scene.run.predict_velocities = yes;
+    }
+
     /// The stable time-step limit and its parts.
     pub fn time_step_limit(&self) -> &TimeStepLimit {
         &self.limit

@@ -33,6 +33,7 @@ impl Simulation {
             spring_dt: springs.dt(*dt),
             reach: search.reach,
             book_losses: account,
+            predicts: self.scene.run.predict_velocities,
         };
         if drift.is_none() {
             if !zeroed {
@@ -41,7 +42,7 @@ impl Simulation {
             }
             p.coordination.par_iter_mut().for_each(|c| *c = 0);
         }
-        let arrays = Arrays::new(p, vel_pred, omega_pred);
+        let arrays = Arrays::new(p, vel_pred, omega_pred, self.scene.run.predict_velocities);
         let pairs = PairData { base: 0, touch, state };
         let sums = ctx.run(&arrays, pairs, drift);
         if account {
@@ -59,6 +60,12 @@ impl Simulation {
     /// [`contacts`](Self::contacts) repeats this very evaluation. Mid-run this is not
     /// the force a step would have applied: a sliding contact gets its dashpot back.
     pub(super) fn compute_forces(&mut self, account: bool) -> Result<(), RunError> {
+        if !self.scene.run.predict_velocities {
+            // The forces of a step are taken where its drift left the velocities; here
+            // at the velocities as they are, for pairs, providers and `contacts` alike.
+            self.vel_pred.clone_from(&self.particles.vel);
+            self.omega_pred.clone_from(&self.particles.omega);
+        }
         let kept = self.state.clone();
         self.pair_forces(account, false, None, Springs::Hold);
         let stride = self.stride;
@@ -177,6 +184,7 @@ impl Simulation {
             let reference = &self.search.ref_pos;
             let limit = 0.25 * self.search.skin * self.search.skin;
             let complete = reference.len() == p.pos.len();
+            let predict = self.scene.run.predict_velocities;
             let far: Vec<bool> = p
                 .pos
                 .par_chunks_mut(BLOCK)
@@ -202,6 +210,7 @@ impl Simulation {
                         inv_mass,
                         inv_inertia,
                         reference,
+                        predict,
                     }
                     .run(half, dt, limit)
                 })
