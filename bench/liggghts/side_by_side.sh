@@ -3,7 +3,9 @@
 # dem-core on the same machine in the same minutes: ROUNDS interleaved rounds of
 # LIGGGHTS on 1 and 2 MPI ranks and dem-core on 1 and 2 threads, booking the contacts'
 # dissipation (its default) and not (`DEM_TRACK_DISSIPATION=0`, as the LIGGGHTS deck,
-# which computes no energy budget), each a whole timed run
+# which computes no energy budget), and neither booking it nor predicting the dashpots'
+# velocities (also `DEM_PREDICT_VELOCITIES=0`: the half-step velocities, as LIGGGHTS
+# takes them; "lean" below), each a whole timed run
 # in its own process (5,000 warm-up steps, then 20,000 timed steps at dt = 2e-6 s, as
 # bed_timed.in), peak memory by /usr/bin/time -v. Optional, never in CI.
 #
@@ -49,7 +51,7 @@ for nx in 27 3; do
   "$ours" 1 0 1 "$nx" 28 > /dev/null
 done
 
-# One run: NAME CODE (liggghts|dem-core|dem-core-untracked) CORES NX; appends "name seconds rate rss_kb" to runs.txt.
+# One run: NAME CODE (liggghts|dem-core|dem-core-untracked|dem-core-lean) CORES NX; appends "name seconds rate rss_kb" to runs.txt.
 run() {
   local name=$1 code=$2 cores=$3 nx=$4 log="$out/$1.log"
   if [ "$code" = liggghts ]; then
@@ -60,9 +62,10 @@ run() {
     # The loop time of the run between the TIMED_BLOCK markers.
     read -r seconds atoms < <(awk '/TIMED_BLOCK_START/ {t = 1} t && /^Loop time/ {print $4, $12; exit}' "$log")
   else
-    local track=1
-    [ "$code" = dem-core-untracked ] && track=0
-    DEM_TRACK_DISSIPATION=$track /usr/bin/time -v -o "$log.time" "$ours" "$cores" "$warm" "$steps" "$nx" 28 > "$log"
+    local track=1 predict=1
+    [ "$code" != dem-core ] && track=0
+    [ "$code" = dem-core-lean ] && predict=0
+    DEM_TRACK_DISSIPATION=$track DEM_PREDICT_VELOCITIES=$predict /usr/bin/time -v -o "$log.time" "$ours" "$cores" "$warm" "$steps" "$nx" 28 > "$log"
     read -r seconds atoms < <(sed -E 's/.* ([0-9]+) particles, [0-9]+ steps in ([0-9.]+) s.*/\2 \1/' "$log")
   fi
   # LIGGGHTS's peak is that of one rank (mpirun is the parent; time reports the largest
@@ -75,15 +78,17 @@ run() {
 }
 
 : > "$out/runs.txt"
-echo "host: $("$ours" 1 0 1 3 28 | sed 's/.*| //'); LIGGGHTS: $(mpirun --version 2>&1 | head -1)"
+echo "host: $("$ours" 1 0 1 3 28 | head -1 | sed 's/.*| //'); LIGGGHTS: $(mpirun --version 2>&1 | head -1)"
 for r in $(seq 1 "$rounds"); do
   echo "round $r"
   run "liggghts-1-r$r" liggghts 1 27
   run "dem-core-1-r$r" dem-core 1 27
   run "untracked-1-r$r" dem-core-untracked 1 27
+  run "lean-1-r$r" dem-core-lean 1 27
   run "liggghts-2-r$r" liggghts 2 27
   run "dem-core-2-r$r" dem-core 2 27
   run "untracked-2-r$r" dem-core-untracked 2 27
+  run "lean-2-r$r" dem-core-lean 2 27
 done
 run "liggghts-tiny" liggghts 1 3
 run "dem-core-tiny" dem-core 1 3
@@ -98,14 +103,14 @@ for name, code, cores, nx, sec, atoms, rss in rows:
 def rates(key):
     return [a * steps / s / 1e6 for s, a, _ in runs[key]]
 print("| case | LIGGGHTS 3.8, million particle-steps/s: mean (min-max) | dem-core | ratio of means "
-      "| dem-core, dissipation not booked | ratio of means |")
-print("|---|---|---|---|---|---|")
+      "| dem-core, dissipation not booked | ratio of means | dem-core lean (not booked, half-step dashpots) | ratio of means |")
+print("|---|---|---|---|---|---|---|---|")
 span = lambda x: f"{st.mean(x):.2f} ({min(x):.2f}-{max(x):.2f})"
 for cores in (1, 2):
-    l, d, u = (rates((code, cores, 27)) for code in ("liggghts", "dem-core", "dem-core-untracked"))
+    l, d, u, n = (rates((code, cores, 27)) for code in ("liggghts", "dem-core", "dem-core-untracked", "dem-core-lean"))
     print(f"| five-plane bed, {cores} core(s), {len(l)} runs each | {span(l)} | {span(d)} | {st.mean(d) / st.mean(l):.2f} "
-          f"| {span(u)} | {st.mean(u) / st.mean(l):.2f} |")
-for code in ("liggghts", "dem-core", "dem-core-untracked"):
+          f"| {span(u)} | {st.mean(u) / st.mean(l):.2f} | {span(n)} | {st.mean(n) / st.mean(l):.2f} |")
+for code in ("liggghts", "dem-core", "dem-core-untracked", "dem-core-lean"):
     one, two = st.mean(rates((code, 1, 27))), st.mean(rates((code, 2, 27)))
     print(f"\n{code}: two cores give {two / one:.2f}x one core", end="")
 print("\n")
