@@ -75,3 +75,27 @@ pub fn periodic_pile() -> Scene {
         .list("glass", r, positions, velocities, false)
         .build()
 }
+
+/// Checks a `[run]` switch that defaults to on (`key`, read by `get`, set by `set`):
+/// on in the settled-bed scene, not written while on (so scene hashes stay as they
+/// were), written and read back when off, part of `Scene::hash` then, and taken by its
+/// path `run.<key>` in a model document (as `straw ... --set` takes it), where it
+/// changes `Model::hash`.
+pub fn check_run_switch(key: &str, get: fn(&dem_core::Scene) -> bool, set: fn(&mut dem_core::Scene, bool)) {
+    use dem_core::model::{Model, ModelRegistry};
+    let on = dem_core::bench_scenes::settled_bed(3, 2, 1e-5);
+    assert!(get(&on), "{key}: on by default");
+    assert!(!on.to_toml().contains(key), "{key}: the default is not written (scene hashes stay as they were)");
+    let mut off = on.clone();
+    set(&mut off, false);
+    let text = off.to_toml();
+    assert!(text.contains(&format!("{key} = false")), "{key}: written when off:\n{text}");
+    assert!(!get(&Scene::from_toml(&text).unwrap()), "{key}: read back");
+    assert_ne!(off.hash(), on.hash(), "{key}: a checkpoint of one does not resume as the other");
+    let dir = std::env::temp_dir();
+    let mut model = Model::from_toml(&on.to_toml(), &dir, &ModelRegistry::with_core()).unwrap();
+    let before = model.hash();
+    model.apply_settings(&[format!("run.{key}=false")]).unwrap();
+    assert!(!get(model.scene()), "{key}: set by path");
+    assert_ne!(model.hash(), before, "{key}: a result of one does not stand for the other");
+}

@@ -5,8 +5,7 @@
 //! theirs, and the setting is part of the scene (its hash, its TOML) only when off.
 
 use dem_core::contact::EffectSpec;
-use dem_core::model::{Model, ModelRegistry};
-use dem_core::{EffectRegistry, Scene, Simulation};
+use dem_core::{EffectRegistry, Simulation};
 use tests::geometry::*;
 use tests::*;
 
@@ -65,20 +64,5 @@ fn walls_book_their_losses_in_an_untracked_run() {
 
 #[test]
 fn the_setting_is_in_the_scene_only_when_off() {
-    let on = dem_core::bench_scenes::settled_bed(3, 2, 1e-5);
-    assert!(on.run.track_dissipation, "tracked by default");
-    assert!(!on.to_toml().contains("track_dissipation"), "the default is not written (scene hashes stay as they were)");
-    let mut off = on.clone();
-    off.run.track_dissipation = false;
-    let text = off.to_toml();
-    assert!(text.contains("track_dissipation = false"), "written when off:\n{text}");
-    assert!(!Scene::from_toml(&text).unwrap().run.track_dissipation, "and read back");
-    assert_ne!(off.hash(), on.hash(), "a checkpoint of one does not resume as the other");
-    // A model document takes it by path, as `straw ... --set` does.
-    let dir = std::env::temp_dir();
-    let mut model = Model::from_toml(&on.to_toml(), &dir, &ModelRegistry::with_core()).unwrap();
-    let before = model.hash();
-    model.apply_settings(&["run.track_dissipation=false".to_string()]).unwrap();
-    assert!(!model.scene().run.track_dissipation, "set by path");
-    assert_ne!(model.hash(), before, "a result of one does not stand for the other");
+    check_run_switch("track_dissipation", |s| s.run.track_dissipation, |s, on| s.run.track_dissipation = on);
 }

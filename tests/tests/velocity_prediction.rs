@@ -8,8 +8,7 @@
 //! `normal_impact.rs`.
 
 use dem_core::contact::EffectSpec;
-use dem_core::model::{Model, ModelRegistry};
-use dem_core::{EffectRegistry, Scene, Simulation};
+use dem_core::{EffectRegistry, Simulation};
 use tests::geometry::*;
 use tests::*;
 
@@ -73,19 +72,5 @@ fn walls_take_the_half_step_velocities_too() {
 
 #[test]
 fn the_setting_is_in_the_scene_only_when_off() {
-    let on = dem_core::bench_scenes::settled_bed(3, 2, 1e-5);
-    assert!(on.run.predict_velocities, "predicted by default");
-    assert!(!on.to_toml().contains("predict_velocities"), "the default is not written (scene hashes stay as they were)");
-    let mut off = on.clone();
-    off.run.predict_velocities = false;
-    let text = off.to_toml();
-    assert!(text.contains("predict_velocities = false"), "written when off:\n{text}");
-    assert!(!Scene::from_toml(&text).unwrap().run.predict_velocities, "and read back");
-    assert_ne!(off.hash(), on.hash(), "a checkpoint of one does not resume as the other");
-    let dir = std::env::temp_dir();
-    let mut model = Model::from_toml(&on.to_toml(), &dir, &ModelRegistry::with_core()).unwrap();
-    let before = model.hash();
-    model.apply_settings(&["run.predict_velocities=false".to_string()]).unwrap();
-    assert!(!model.scene().run.predict_velocities, "set by path");
-    assert_ne!(model.hash(), before, "a result of one does not stand for the other");
+    check_run_switch("predict_velocities", |s| s.run.predict_velocities, |s, on| s.run.predict_velocities = on);
 }
